@@ -1,0 +1,124 @@
+"""Command line: ``rnpid-verify CONFIG [--out DIR]``.
+
+The one place that reads or writes files, prints, and picks exit codes (DESIGN.md):
+0 certified, 1 not certified (violated or inconclusive), 2 bad input or usage,
+3 internal failure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import traceback
+from pathlib import Path
+
+from . import __version__
+from .certificate import Verdict
+from .config import config_sha256, parse_config, read_config_text
+from .errors import ConfigError, RnpidError
+
+EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, EXIT_BAD_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # usage errors exit 2 with a short message, as argparse does
+        self.print_usage(sys.stderr)
+        self.exit(EXIT_BAD_INPUT, f"rnpid-verify: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(
+        prog="rnpid-verify",
+        description="Check Theorem 1 of the RN-PID paper for a manipulator, its approximate "
+                    "Jacobian and a set of gains; simulate the closed loop; write a "
+                    "certificate and reports.",
+        epilog="Exit codes: 0 certified, 1 not certified (violated or inconclusive), "
+               "2 bad input, 3 internal failure. Outputs go to rnpid-out/<config stem>/ "
+               "unless --out is given.")
+    p.add_argument("config", help="path to the TOML configuration (see examples/)")
+    p.add_argument("--out", metavar="DIR", help="output folder (default rnpid-out/<stem>/)")
+    p.add_argument("--quiet", action="store_true", help="print only the final summary")
+    p.add_argument("--version", action="version", version=f"rnpid-verify {__version__}")
+    return p
+
+
+def atomic_write(path: Path, data: bytes | str) -> None:
+    """Write ``data`` to ``path`` so that a reader sees the old file or the whole new one."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    raw = data.encode("utf-8") if isinstance(data, str) else data
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(raw)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def _printer(quiet: bool):
+    def progress(stage: str, fraction: float, message: str) -> None:
+        if not quiet:
+            print(f"[{stage:>8}] {100 * fraction:5.1f}%  {message}", file=sys.stderr, flush=True)
+    return progress
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    from .pipeline import run  # heavy imports after argument parsing keeps --help fast
+
+    config_path = Path(args.config)
+    try:
+        text = read_config_text(config_path)
+        import tomllib
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"{config_path.name} is not valid TOML: {exc}") from None
+        config = parse_config(data)
+    except ConfigError as exc:
+        print(f"rnpid-verify: bad configuration: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    out_dir = Path(args.out) if args.out else Path("rnpid-out") / config_path.stem
+    try:
+        result = run(config, config_sha256(text), progress=_printer(args.quiet))
+        cert = result.certificate
+        payload = json.dumps(cert.to_json(), indent=2, ensure_ascii=False, allow_nan=False)
+        atomic_write(out_dir / "certificate.json", payload + "\n")
+    except ConfigError as exc:
+        print(f"rnpid-verify: bad configuration: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except RnpidError as exc:
+        print(f"rnpid-verify: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except Exception:  # noqa: BLE001 - an internal failure is reported, not hidden
+        traceback.print_exc()
+        print("rnpid-verify: internal failure (exit 3); earlier outputs were left as they were",
+              file=sys.stderr)
+        return EXIT_INTERNAL
+    _summary(cert, out_dir)
+    return EXIT_CERTIFIED if cert.verdict == Verdict.CERTIFIED else EXIT_NOT_CERTIFIED
+
+
+def _summary(cert, out_dir: Path) -> None:
+    fails = [c for c in cert.model_checks if c.status.value != "PASS"]
+    print(f"verdict: {cert.verdict.value}")
+    print(f"model checks: {len(cert.model_checks) - len(fails)} pass, {len(fails)} not")
+    for c in fails:
+        print(f"  {c.status.value}: {c.name} {c.equation}")
+    for c in cert.conditions:
+        margin = "n/a" if c.margin is None else f"{c.margin:.4g} {c.unit}".strip()
+        print(f"  {c.equation:>6} {c.status.value:<12} margin {margin}")
+    print(f"written: {out_dir / 'certificate.json'}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

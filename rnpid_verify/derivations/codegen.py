@@ -1,0 +1,206 @@
+"""Turn SymPy expressions into callables for the numeric back ends.
+
+SymPy is the one source of truth for every formula (STYLE.md, pattern 6). This module is the
+only bridge from it to the three back ends that evaluate formulas:
+
+* ``numpy``  -- fast vectorised floating point, for sampling and plots;
+* ``casadi`` -- symbolic graphs for integrators and NLPs (SX in, SX out);
+* ``arb``    -- python-flint ball arithmetic, for rigorous enclosures.
+
+The generated code is printed from SymPy trees that the project built itself (user text
+reaches SymPy only through :mod:`rnpid_verify.expressions`, never through ``sympify``), so
+``lambdify``'s use of ``exec`` sees no user text. Rational constants are printed as calls to
+``_R(p, q)`` so that each back end builds them exactly (``arb`` as a ball that contains p/q,
+never as the rounded double of a Python division).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import casadi as ca
+import numpy as np
+import sympy as sp
+from flint import arb
+from sympy.printing.pycode import PythonCodePrinter
+
+__all__ = ["to_numpy", "to_casadi", "to_arb", "casadi_function"]
+
+
+class _ExactConstantPrinter(PythonCodePrinter):
+    """Python printer that prints numbers and functions as calls into a back-end namespace."""
+
+    _kf = {}  # no module prefixes: names resolve in the namespace given to lambdify
+
+    def _print_Rational(self, expr):
+        return f"_R({expr.p}, {expr.q})"
+
+    def _print_Integer(self, expr):
+        return f"_R({expr.p}, 1)"
+
+    def _print_Float(self, expr):
+        return f"_F({str(expr)!r})"
+
+    def _print_Pi(self, expr):
+        return "_PI"
+
+    def _print_Pow(self, expr, rational=False):
+        base, exp = expr.as_base_exp()
+        if exp == sp.S.Half:
+            return f"sqrt({self._print(base)})"
+        if exp.is_Integer:
+            return f"_IPOW({self._print(base)}, {int(exp)})"
+        return f"_POW({self._print(base)}, {self._print(exp)})"
+
+    def _print_Function(self, expr):
+        name = type(expr).__name__
+        return f"{name}({', '.join(self._print(a) for a in expr.args)})"
+
+    _print_sin = _print_cos = _print_tan = _print_exp = _print_log = _print_Function
+    _print_tanh = _print_atan = _print_atan2 = _print_sinh = _print_cosh = _print_Function
+
+    def _print_Abs(self, expr):
+        return f"Abs({self._print(expr.args[0])})"
+
+
+def _ipow_generic(x, k: int):
+    if k >= 0:
+        return x**k
+    return 1 / x ** (-k)
+
+
+_NUMPY_NS = {
+    "_R": lambda p, q: p / q,
+    "_F": float,
+    "_PI": np.pi,
+    "_IPOW": _ipow_generic,
+    "_POW": np.power,
+    "sqrt": np.sqrt,
+    "sin": np.sin,
+    "cos": np.cos,
+    "tan": np.tan,
+    "exp": np.exp,
+    "log": np.log,
+    "tanh": np.tanh,
+    "sinh": np.sinh,
+    "cosh": np.cosh,
+    "atan": np.arctan,
+    "atan2": np.arctan2,
+    "Abs": np.abs,
+}
+
+_CASADI_NS = {
+    "_R": lambda p, q: p / q,
+    "_F": float,
+    "_PI": np.pi,
+    "_IPOW": _ipow_generic,
+    "_POW": lambda x, y: x**y,
+    "sqrt": ca.sqrt,
+    "sin": ca.sin,
+    "cos": ca.cos,
+    "tan": ca.tan,
+    "exp": ca.exp,
+    "log": ca.log,
+    "tanh": ca.tanh,
+    "sinh": ca.sinh,
+    "cosh": ca.cosh,
+    "atan": ca.atan,
+    "atan2": ca.atan2,
+    "Abs": ca.fabs,
+}
+
+
+def _arb_ipow(x, k: int):
+    # arb's integer power is tight on balls that contain zero (x**2 >= 0), unlike x*x.
+    return x**k if k >= 0 else 1 / x ** (-k)
+
+
+_ARB_NS = {
+    "_R": lambda p, q: arb(p) / q,
+    "_F": lambda s: arb(s),  # decimal string: a ball that contains the decimal value
+    "_PI": arb.pi(),
+    "_IPOW": _arb_ipow,
+    "_POW": lambda x, y: x**y,
+    "sqrt": lambda x: x.sqrt(),
+    "sin": lambda x: x.sin(),
+    "cos": lambda x: x.cos(),
+    "tan": lambda x: x.tan(),
+    "exp": lambda x: x.exp(),
+    "log": lambda x: x.log(),
+    "tanh": lambda x: x.tanh(),
+    "sinh": lambda x: x.sinh(),
+    "cosh": lambda x: x.cosh(),
+    "atan": lambda x: x.atan(),
+    "atan2": lambda y, x: arb.atan2(y, x),
+    "Abs": abs,
+}
+
+
+def _flat(exprs) -> tuple[list[sp.Expr], tuple[int, ...] | None]:
+    """Flatten a scalar, a sequence or a Matrix into a list plus the shape to restore."""
+    if isinstance(exprs, sp.MatrixBase):
+        return list(exprs), exprs.shape
+    if isinstance(exprs, (list, tuple)):
+        return [sp.sympify(e) for e in exprs], (len(exprs),)
+    return [sp.sympify(exprs)], None
+
+
+def _lambdify(symbols: Sequence[sp.Symbol], exprs: list[sp.Expr], namespace: dict) -> Callable:
+    printer = _ExactConstantPrinter({"fully_qualified_modules": False, "inline": True})
+    return sp.lambdify(list(symbols), exprs, modules=[namespace], printer=printer, cse=True)
+
+
+def to_numpy(symbols: Sequence[sp.Symbol], exprs) -> Callable[..., np.ndarray]:
+    """Vectorised float evaluation; arguments broadcast as in NumPy.
+
+    Returns an array of shape ``shape + broadcast(args).shape`` (a matrix expression gives
+    a leading matrix shape).
+    """
+    flat, shape = _flat(exprs)
+    fn = _lambdify(symbols, flat, _NUMPY_NS)
+
+    def evaluate(*args):
+        args = [np.asarray(a, dtype=float) for a in args]
+        bshape = np.broadcast_shapes(*(a.shape for a in args)) if args else ()
+        vals = [np.broadcast_to(np.asarray(v, dtype=float), bshape) for v in fn(*args)]
+        out = np.stack(vals) if vals else np.zeros((0,) + bshape)
+        return out.reshape((shape or ()) + bshape)
+
+    return evaluate
+
+
+def to_casadi(symbols: Sequence[sp.Symbol], exprs, args: Sequence) -> ca.SX | ca.MX:
+    """Build the CasADi expression of ``exprs`` with ``symbols`` replaced by ``args``."""
+    flat, shape = _flat(exprs)
+    fn = _lambdify(symbols, flat, _CASADI_NS)
+    vals = fn(*args)
+    vals = [v if isinstance(v, (ca.SX, ca.MX)) else ca.SX(float(v)) for v in vals]
+    if shape is None:
+        return vals[0]
+    rows, cols = (shape[0], 1) if len(shape) == 1 else shape
+    return ca.reshape(ca.vertcat(*vals), cols, rows).T
+
+
+def casadi_function(name: str, inputs: Sequence[Sequence[sp.Symbol]], exprs,
+                    input_names: Sequence[str] | None = None,
+                    output_name: str = "out") -> ca.Function:
+    """A ``casadi.Function`` of vector inputs (one per symbol group) returning ``exprs``."""
+    groups = [ca.SX.sym(f"in{k}", len(g)) for k, g in enumerate(inputs)]
+    symbols = [s for g in inputs for s in g]
+    args = [groups[k][i] for k, g in enumerate(inputs) for i in range(len(g))]
+    out = to_casadi(symbols, exprs, args)
+    names = list(input_names) if input_names else [f"in{k}" for k in range(len(inputs))]
+    return ca.Function(name, groups, [out], names, [output_name])
+
+
+def to_arb(symbols: Sequence[sp.Symbol], exprs) -> Callable[..., list]:
+    """Ball-arithmetic evaluation: arguments are ``flint.arb`` balls, the result is a flat
+    list of balls in row-major order, each containing the exact value for every point of
+    the argument balls."""
+    flat, _ = _flat(exprs)
+    fn = _lambdify(symbols, flat, _ARB_NS)
+
+    def evaluate(*args):
+        return [v if isinstance(v, arb) else arb(v) for v in fn(*args)]
+
+    return evaluate

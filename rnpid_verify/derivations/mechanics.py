@@ -1,0 +1,98 @@
+"""Planar n-link revolute arm: forward kinematics, analytic Jacobian (5), M(q) by
+Euler-Lagrange, g(q) from the potential energy, C(q, q̇) from the Christoffel symbols.
+
+Conventions (see :class:`rnpid_verify.config.Kinematics`): the link angles θ_i are q_i
+("absolute") or q_1 + ... + q_i ("relative"); with the paper's convention a link of angle θ
+points along (sin θ, cos θ), with the standard one along (cos θ, sin θ).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import sympy as sp
+
+__all__ = ["link_angles", "forward_kinematics", "jacobian", "planar_dynamics",
+           "christoffel_C", "rotation"]
+
+
+def link_angles(q: Sequence[sp.Symbol], angles: str) -> list[sp.Expr]:
+    if angles == "absolute":
+        return list(q)
+    return [sum(q[: i + 1], sp.S.Zero) for i in range(len(q))]
+
+
+def _direction(theta: sp.Expr, convention: str) -> sp.Matrix:
+    if convention == "paper":
+        return sp.Matrix([sp.sin(theta), sp.cos(theta)])
+    return sp.Matrix([sp.cos(theta), sp.sin(theta)])
+
+
+def rotation(angle: sp.Expr) -> sp.Matrix:
+    """Rotation of the task plane by ``angle`` (from +x towards +y)."""
+    return sp.Matrix([[sp.cos(angle), -sp.sin(angle)], [sp.sin(angle), sp.cos(angle)]])
+
+
+def forward_kinematics(lengths: Sequence[sp.Expr], q: Sequence[sp.Symbol], angles: str,
+                       convention: str, frame_rotation: sp.Expr = sp.S.Zero) -> sp.Matrix:
+    """Task coordinates x(q): (x) for one link, (x, y) for two, (x, y, θ_n) for three.
+
+    ``frame_rotation`` rotates the measured position (Fig. 3(b)) and adds to θ_n.
+    """
+    thetas = link_angles(q, angles)
+    tip = sp.zeros(2, 1)
+    for length, theta in zip(lengths, thetas):
+        tip += length * _direction(theta, convention)
+    tip = rotation(frame_rotation) * tip if frame_rotation != 0 else tip
+    n = len(q)
+    if n == 1:
+        return sp.Matrix([tip[0]])
+    if n == 2:
+        return tip
+    return sp.Matrix([tip[0], tip[1], thetas[-1] + frame_rotation])
+
+
+def jacobian(x: sp.Matrix, q: Sequence[sp.Symbol]) -> sp.Matrix:
+    """Analytic Jacobian (5): J(q) = ∂x/∂q."""
+    return x.jacobian(sp.Matrix(q))
+
+
+def planar_dynamics(lengths, masses, com, inertias, gravity, q, angles, convention):
+    """M(q) and g(q) of a planar arm of rigid links by Euler-Lagrange.
+
+    Link i has mass m_i at distance com_i along the link and inertia I_i about its centre
+    of mass; ``gravity`` is the gravity acceleration vector in the task frame. Returns
+    (M, g) with g = ∂P/∂q, P = -Σ m_i gravityᵀ r_ci.
+    """
+    thetas = link_angles(q, angles)
+    qv = sp.Matrix(q)
+    n = len(q)
+    M = sp.zeros(n, n)
+    potential = sp.S.Zero
+    joint = sp.zeros(2, 1)
+    grav = sp.Matrix(gravity)
+    for i in range(n):
+        r_c = joint + com[i] * _direction(thetas[i], convention)
+        Jv = r_c.jacobian(qv)
+        Jw = sp.Matrix([[sp.diff(thetas[i], qk) for qk in q]])
+        M += masses[i] * Jv.T * Jv + inertias[i] * Jw.T * Jw
+        potential += -masses[i] * (grav.T * r_c)[0]
+        joint = joint + lengths[i] * _direction(thetas[i], convention)
+    M = M.applyfunc(lambda e: sp.simplify(sp.trigsimp(e)))
+    g = sp.Matrix([sp.simplify(sp.diff(potential, qk)) for qk in q])
+    return M, g
+
+
+def christoffel_C(M: sp.Matrix, q: Sequence[sp.Symbol], qd: Sequence[sp.Symbol]) -> sp.Matrix:
+    """C(q, q̇) from the Christoffel symbols of the first kind of M:
+    C_kj = Σ_i ½ (∂M_kj/∂q_i + ∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇_i.
+    With this C, Ṁ − 2C is skew-symmetric, property (7)."""
+    n = len(q)
+    C = sp.zeros(n, n)
+    for k in range(n):
+        for j in range(n):
+            C[k, j] = sp.simplify(sum(
+                sp.Rational(1, 2) * (sp.diff(M[k, j], q[i]) + sp.diff(M[k, i], q[j])
+                                     - sp.diff(M[i, j], q[k])) * qd[i]
+                for i in range(n)))
+    return C

@@ -1,0 +1,71 @@
+"""The readings the tool makes where the paper is ambiguous or inconsistent.
+
+Each entry says what the paper prints, what the tool does, why, and where the alternative is
+selected. One home: the certificate, the README and the reports all list these.
+"""
+
+from __future__ import annotations
+
+from .certificate import Interpretation
+from .config import Config
+
+__all__ = ["interpretations"]
+
+
+def interpretations(config: Config) -> list[Interpretation]:
+    v = config.verify
+    out = [
+        Interpretation(
+            "Property (7)", "yᵀ(Ṁ − 2C)y = 0 for every y",
+            "The paper prints '∃y'; the proof of Theorem 1 uses it for y = q̇ at every state, "
+            "which needs ∀y (skew-symmetry)."),
+        Interpretation(
+            "Coriolis matrix C(q, q̇)", f"C from the Christoffel symbols of M "
+            f"({'used' if config.arm.C_source == 'christoffel' else 'not used'})",
+            "(7) holds for the Christoffel C; a printed C is checked against it.",
+            alternative="the printed C", config_key="arm.C_source"),
+        Interpretation(
+            "Definition 1, second line", "|x_i| ≥ ε_i",
+            "The paper repeats '|x_i| < ε_i' in the second line, which would contradict the "
+            "first; the figure and the use in (2) need |x_i| ≥ ε_i."),
+        Interpretation(
+            "Workspace Ω", "a box in joint space, cut by half-spaces and a singularity margin",
+            "Assumption 1 names Ω but the paper gives none; ‖Ĵ⁻ᵀM‖_M is printed as a sup over "
+            "all of Rⁿ, where Ĵ is singular and the sup is infinite. Every supremum is taken "
+            "over Ω.", config_key="workspace"),
+        Interpretation(
+            "(11)-(12)", "[I − Ĵᵀ(q)Ĵ⁻ᵀ(q_e)] g(q_e)" if v.k_j_form == "transpose"
+            else "[I − Ĵ(q)Ĵ⁻ᵀ(q_e)] g(q_e) as printed",
+            "Proposition 1 (13) has Ĵᵀ(q); only with it does Υ = Ĵ⁻ᵀ(q)ϑ reduce to "
+            "Ĵ⁻ᵀ(q)g(q) − Ĵ⁻ᵀ(q_e)g(q_e).", alternative="printed", config_key="verify.k_j_form"),
+        Interpretation(
+            "μ̄ of (15)-(16)", "‖Υ(x̃)‖ ≤ μ̄‖s(x̃)‖ (norm form)" if v.mu_bar_form == "norm"
+            else "componentwise |Υ_i| ≤ μ_i|s_i| as printed",
+            "Componentwise, μ_i is infinite wherever x̃_i = 0 while Υ_i ≠ 0; the proof only uses "
+            "the norm form (16) and sᵀΥ ≤ μ̄ sᵀs.", alternative="componentwise",
+            config_key="verify.mu_bar_form"),
+        Interpretation(
+            "η of Theorem 1", "η with sup over Ω of ‖Ĵ⁻¹(q)‖ and ‖Ĵᵀ(q)‖",
+            "η is printed with q-dependent norms; a constant is needed for (34), so each norm is "
+            "replaced by its supremum over Ω."),
+        Interpretation(
+            "(33)", "symmetric part; T_s over "
+            + ("every diagonal value the shaping allows, independent of q" if v.T_s_set ==
+               "decoupled" else "T_s(x̃(q)) at the same q"),
+            "(K_p + Ĵ⁻ᵀK_vĴ⁻¹ − μ̄I)T_s is not symmetric, so '>' is read for its symmetric part. "
+            "A zero entry of T_s (saturated axis) makes (37) singular; PD is required on the "
+            "axes where T_s is non-zero.", alternative="coupled" if v.T_s_set == "decoupled"
+            else "decoupled", config_key="verify.T_s_set"),
+        Interpretation(
+            "Actuator margin (52)/(53)", "τ̄_i − Σ_j |(Ĵᵀ(q_e)K_I)_ij| π_j ≥ δ_i"
+            if v.actuator_margin_form == "worst_case" else "τ̄ − Ĵᵀ(q_e)K_I π ≥ δ as printed",
+            "s_I can take either sign on each axis, so the largest integral torque on joint i is "
+            "the absolute row sum; the printed signed form can understate it.",
+            alternative="printed", config_key="verify.actuator_margin_form"),
+        Interpretation(
+            "Simplified law (46)", "checked with the conditions of Theorem 1",
+            "Remark 3 gives no conditions for (46) ('a similar result can be derived'); the "
+            "certificate applies Theorem 1's conditions, which the paper proves for (20)/(21) "
+            "only."),
+    ]
+    return out

@@ -1,0 +1,45 @@
+"""Fixtures shared by the test suite: the paper's Section 4 configurations."""
+
+from __future__ import annotations
+
+import copy
+import tomllib
+from pathlib import Path
+
+import pytest
+from hypothesis import settings
+
+from rnpid_verify.config import parse_config
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLES = ROOT / "examples"
+
+settings.register_profile("ci", derandomize=True, deadline=None, max_examples=40)
+settings.register_profile("dev", deadline=None, max_examples=40)
+settings.load_profile("ci")
+
+
+def load_example_dict(name: str) -> dict:
+    return tomllib.loads((EXAMPLES / name).read_text(encoding="utf-8"))
+
+
+@pytest.fixture
+def paper_case1_dict() -> dict:
+    return copy.deepcopy(load_example_dict("paper_case1.toml"))
+
+
+@pytest.fixture(scope="session")
+def paper_case1():
+    return parse_config(load_example_dict("paper_case1.toml"))
+
+
+@pytest.fixture(scope="session")
+def paper_case2():
+    return parse_config(load_example_dict("paper_case2.toml"))
+
+
+@pytest.fixture(scope="session")
+def paper_model(paper_case1):
+    from rnpid_verify.derivations.model import build_model
+
+    return build_model(paper_case1)

@@ -1,0 +1,67 @@
+"""The CLI contract of DESIGN.md: exit codes, output files, no tracebacks on bad input."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import pytest
+
+from rnpid_verify.cli import main
+from tests.conftest import EXAMPLES
+
+
+def test_version(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["--version"])
+    assert info.value.code == 0
+    assert "rnpid-verify" in capsys.readouterr().out
+
+
+def test_usage_error_exits_2(capsys):
+    with pytest.raises(SystemExit) as info:
+        main([])
+    assert info.value.code == 2
+
+
+def test_bad_config_exits_2_naming_the_key(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    text = (EXAMPLES / "paper_case1.toml").read_text().replace("K_v = 30.0", "K_vv = 30.0")
+    bad.write_text(text)
+    assert main([str(bad), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "controller.K_vv: unknown key 'K_vv'; did you mean 'K_v'?" in err
+    assert "Traceback" not in err
+
+
+def test_missing_file_exits_2(tmp_path, capsys):
+    assert main([str(tmp_path / "nope.toml")]) == 2
+    assert "cannot read" in capsys.readouterr().err
+
+
+def test_malicious_formula_exits_2(tmp_path, capsys):
+    bad = tmp_path / "evil.toml"
+    text = (EXAMPLES / "paper_case1.toml").read_text().replace(
+        '"78.4*sin(q1)"', '"__import__(\'os\').system(\'touch pwned\')"')
+    bad.write_text(text)
+    assert main([str(bad), "--out", str(tmp_path / "out")]) == 2
+    assert "arm.g.0" in capsys.readouterr().err
+    assert not (tmp_path / "pwned").exists()
+
+
+def test_paper_case_writes_certificate_and_bad_input_keeps_it(tmp_path, capsys):
+    out = tmp_path / "out"
+    cfg = tmp_path / "case.toml"
+    shutil.copy(EXAMPLES / "paper_case1.toml", cfg)
+    code = main([str(cfg), "--out", str(out), "--quiet"])
+    assert code in (0, 1)
+    cert_path = out / "certificate.json"
+    cert = json.loads(cert_path.read_text())
+    assert cert["verdict"] in ("CERTIFIED", "VIOLATED", "INCONCLUSIVE")
+    names = {c["name"]: c["status"] for c in cert["model_checks"]}
+    assert names["skew-symmetry of Ṁ − 2C (printed C)"] == "FAIL"
+    before = cert_path.read_bytes()
+    cfg.write_text(cfg.read_text().replace("alpha = 2.0", "alpha = -2.0"))
+    assert main([str(cfg), "--out", str(out), "--quiet"]) == 2
+    assert cert_path.read_bytes() == before
+    assert not [p for p in out.iterdir() if p.name.startswith(".")]
