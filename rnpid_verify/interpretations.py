@@ -63,6 +63,13 @@ def interpretations(config: Config) -> list[Interpretation]:
             "the absolute row sum; the printed signed form can understate it.",
             alternative="printed", config_key="verify.actuator_margin_form"),
         Interpretation(
+            "Equilibrium q_e", "constants that involve q_e are evaluated at the exact rational "
+            "centre of its Krawczyk enclosure",
+            "q_e is known only as a ball of radius about 1e-11 rad; (28), (48) and (52) use the "
+            "ball itself, the workspace suprema use its centre, and every condition must hold "
+            "with a relative margin above 1e-9 to be proved, far above the effect of that "
+            "radius."),
+        Interpretation(
             "Simplified law (46)", "checked with the conditions of Theorem 1",
             "Remark 3 gives no conditions for (46) ('a similar result can be derived'); the "
             "certificate applies Theorem 1's conditions, which the paper proves for (20)/(21) "

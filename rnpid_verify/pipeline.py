@@ -12,11 +12,12 @@ from dataclasses import dataclass, field
 from importlib import metadata
 
 from . import __version__
-from .certificate import Certificate, Verdict
+from .certificate import Certificate
 from .config import Config
 from .derivations.checks import model_checks
 from .derivations.model import ArmModel, build_model
 from .interpretations import interpretations
+from .verify.certify import Verification, verify
 
 __all__ = ["RunResult", "run", "versions", "Progress"]
 
@@ -41,6 +42,7 @@ class RunResult:
     config: Config
     model: ArmModel
     certificate: Certificate
+    verification: Verification | None = None
     timings: dict[str, float] = field(default_factory=dict)
 
 
@@ -57,8 +59,21 @@ def run(config: Config, config_sha256: str, progress: Progress = _quiet) -> RunR
     checks = model_checks(model, ranges)
     timings["derive"] = time.perf_counter() - t0
     progress("derive", 1.0, f"{len(checks)} model checks")
+    t0 = time.perf_counter()
+    ver = verify(config, model, checks,
+                 progress=lambda f, m: progress("verify", f, m))
+    timings["verify"] = time.perf_counter() - t0
+    v = config.verify
     certificate = Certificate(
-        verdict=Verdict.INCONCLUSIVE, config_sha256=config_sha256, versions=versions(),
+        verdict=ver.verdict, config_sha256=config_sha256, versions=versions(),
         interpretation=interpretations(config), model_checks=checks,
-        provenance={"config_name": config.name, "timings_s": timings})
-    return RunResult(config=config, model=model, certificate=certificate, timings=timings)
+        assumptions=ver.assumptions, constants=ver.constants, conditions=ver.conditions,
+        provenance={"config_name": config.name, "timings_s": timings | {
+                        f"verify.{k}": s for k, s in ver.seconds.items()},
+                    "tolerances": {"relative_tolerance": v.relative_tolerance,
+                                   "box_budget": v.box_budget, "multistart": v.multistart},
+                    "seed": config.simulation.seed,
+                    "equilibrium_q_e": None if ver.equilibrium is None else
+                    [float(x) for x in ver.equilibrium.center]})
+    return RunResult(config=config, model=model, certificate=certificate,
+                     verification=ver, timings=timings)

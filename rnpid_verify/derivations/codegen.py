@@ -111,8 +111,16 @@ _CASADI_NS = {
 
 
 def _arb_ipow(x, k: int):
-    # arb's integer power is tight on balls that contain zero (x**2 >= 0), unlike x*x.
-    return x**k if k >= 0 else 1 / x ** (-k)
+    """x**k on a ball. On a ball that straddles 0, python-flint's power is NaN (midpoint 0)
+    or has a negative lower end for even k; enclose it from |x| instead."""
+    if k < 0:
+        return 1 / _arb_ipow(x, -k)
+    if k == 0:
+        return arb(1)
+    if x > 0 or x < 0:
+        return x**k
+    m = x.abs_upper() ** k
+    return arb.union(arb(0), m) if k % 2 == 0 else arb.union(-m, m)
 
 
 _ARB_NS = {

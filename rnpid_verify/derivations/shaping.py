@@ -107,6 +107,11 @@ class ShapingFunction:
         return sp.Matrix([_sp_entry(self.shape, x[i], r, e)
                           for i, (r, e) in enumerate(zip(self.rho, self.eps))])
 
+    def sympy_slope(self, i: int, x: sp.Expr) -> sp.Expr:
+        """ds_i/dx at x, the i-th diagonal entry of T_s (1), as a SymPy expression."""
+        t = sp.Dummy("t")
+        return sp.diff(_sp_entry(self.shape, t, self.rho[i], self.eps[i]), t).subs(t, x)
+
     # Balls ------------------------------------------------------------------------------
     def ball(self, i: int, x: arb) -> arb:
         """An enclosure of s_i over the ball x (s_i is increasing: evaluate the ends)."""

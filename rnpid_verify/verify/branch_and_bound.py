@@ -1,0 +1,475 @@
+"""Best-first branch and bound for rigorous suprema over a region.
+
+``maximize`` returns a :class:`SupResult` that carries two different kinds of number:
+
+* ``upper`` -- a *rigorous* upper bound of the supremum: the largest rigorous box bound
+  among the boxes still open when the search stops (boxes proven outside the region are
+  dropped; boxes on the boundary are kept whole, which bounds a superset and stays sound);
+  ``None`` when no finite bound could be established;
+* ``lower`` -- a value *attained* at ``witness``, a point proven (in ball arithmetic) to be
+  in the region; it comes from a dense sample, the centres of the visited boxes and an
+  optional local optimiser. With ``point_lower`` it is a rigorous lower bound of the value
+  at the witness, hence of the supremum.
+
+A sampled maximum is only ever used as ``lower``; it never becomes ``upper``.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .boxes import Box, Classification, Region
+from .enclosure import RatioFunction, SymmetricMatrixFunction
+
+__all__ = [
+    "SupResult", "InfResult", "maximize", "minimize", "LambdaMaxRefiner",
+    "local_maximize_lambda_max", "sup_lambda_max", "inf_lambda_min", "sup_ratio",
+]
+
+# Denominator floor of the relative gap, so that a zero supremum gives a finite gap.
+_TINY = 1e-300
+# Box centres are evaluated in batches of this many (one vectorised call each).
+_CENTRE_BATCH = 64
+# Boxes narrower than this, relative to the region's box, are not split: float bisection
+# stalls near 1e-16, and a box that still needs splitting at this size sits on a singular
+# point whose bound will not improve.
+_MIN_REL_WIDTH = 1e-12
+# At most this many candidate points are re-checked rigorously per batch of candidates.
+_MAX_WITNESS_CHECKS = 32
+# Constraint margin handed to IPOPT, so that its (slightly infeasible) optima still pass
+# the rigorous membership test.
+_NLP_CONSTRAINT_MARGIN = 1e-10
+
+
+@dataclass(frozen=True)
+class SupResult:
+    """Result of :func:`maximize`.
+
+    Attributes
+    ----------
+    upper : float or None
+        Rigorous upper bound of the supremum over the region; ``None`` when no finite
+        rigorous bound was established; ``-inf`` when the region is proven empty.
+    lower : float
+        Value attained at ``witness`` (``-inf`` if no point of the region was found).
+    witness : ndarray or None
+        A point proven to be in the region where ``lower`` is attained.
+    boxes : int
+        Number of boxes bounded.
+    gap : float
+        ``(upper - lower) / max(|upper|, tiny)``; ``inf`` when either is not finite.
+    converged : bool
+        Whether the gap met ``rel_tol`` / ``abs_tol``.
+    message : str
+        Why the search stopped.
+    lower_rigorous : bool
+        Whether ``lower`` is a rigorous lower bound of the value at ``witness``
+        (``point_lower`` was given and succeeded) rather than a float evaluation.
+    """
+
+    upper: float | None
+    lower: float
+    witness: np.ndarray | None
+    boxes: int
+    gap: float
+    converged: bool
+    message: str
+    lower_rigorous: bool = False
+
+
+@dataclass(frozen=True)
+class InfResult:
+    """Result of :func:`minimize`: the mirror image of :class:`SupResult`.
+
+    Attributes
+    ----------
+    lower : float or None
+        Rigorous lower bound of the infimum (``None`` when no finite bound was found).
+    upper : float
+        Value attained at ``witness``.
+    witness, boxes, gap, converged, message
+        As in :class:`SupResult`.
+    upper_rigorous : bool
+        Whether ``upper`` is a rigorous upper bound of the value at ``witness``.
+    """
+
+    lower: float | None
+    upper: float
+    witness: np.ndarray | None
+    boxes: int
+    gap: float
+    converged: bool
+    message: str
+    upper_rigorous: bool = False
+
+
+def _safe_bound(upper_bound: Callable[[Box], float], box: Box) -> float:
+    try:
+        u = float(upper_bound(box))
+    except ArithmeticError:  # e.g. a ball division by zero in user code
+        return math.inf
+    return math.inf if math.isnan(u) else u
+
+
+def _safe_values(values: Callable[[np.ndarray], np.ndarray], Z: np.ndarray) -> np.ndarray:
+    with np.errstate(all="ignore"):
+        v = np.asarray(values(Z), dtype=float).reshape(-1)
+    if v.shape[0] != Z.shape[0]:
+        raise ValueError(f"values returned {v.shape[0]} numbers for {Z.shape[0]} points")
+    return v
+
+
+class _Incumbent:
+    """Best attained value at a point rigorously inside the region."""
+
+    def __init__(self, region: Region):
+        self.region = region
+        self.value = -math.inf
+        self.z: np.ndarray | None = None
+
+    def offer(self, Z: np.ndarray, v: np.ndarray) -> None:
+        good = np.isfinite(v) & (v > self.value)
+        if not np.any(good):
+            return
+        Zg, vg = Z[good], v[good]
+        order = np.argsort(-vg, kind="stable")[:_MAX_WITNESS_CHECKS]
+        for i in order:
+            if self.region.contains_point(Zg[i]):
+                self.value = float(vg[i])
+                self.z = np.array(Zg[i], dtype=float)
+                return
+
+
+def _close(upper: float, lower: float, rel_tol: float, abs_tol: float) -> bool:
+    if not (math.isfinite(upper) and math.isfinite(lower)):
+        return False
+    return upper - lower <= rel_tol * abs(upper) + abs_tol
+
+
+def _gap(upper: float, lower: float) -> float:
+    if not (math.isfinite(upper) and math.isfinite(lower)):
+        return math.inf
+    return (upper - lower) / max(abs(upper), _TINY)
+
+
+def maximize(upper_bound: Callable[[Box], float],
+             values: Callable[[np.ndarray], np.ndarray],
+             region: Region, *,
+             rel_tol: float = 1e-3, abs_tol: float = 1e-12, box_budget: int = 20000,
+             samples: int = 4096,
+             local_refine: Callable[[np.ndarray], np.ndarray] | None = None,
+             point_lower: Callable[[np.ndarray], float] | None = None,
+             boundary_upper_bound: Callable[[Box], float] | None = None,
+             seed: int = 0, min_rel_width: float = _MIN_REL_WIDTH) -> SupResult:
+    """Rigorous best-first branch and bound for ``sup_{z in region} f(z)``.
+
+    Parameters
+    ----------
+    upper_bound : callable Box -> float
+        Rigorous upper bound of ``f`` over a box (``inf``/NaN allowed: no bound).
+    values : callable (N, d) ndarray -> (N,) ndarray
+        Float values of ``f`` (vectorised); non-finite values are ignored.
+    region : Region
+        The set to maximise over.
+    rel_tol, abs_tol : float
+        Stop when ``upper - lower <= rel_tol * |upper| + abs_tol``.
+    box_budget : int
+        Maximum number of boxes bounded.
+    samples : int
+        Number of uniform random points of the region's box sampled for the lower bound
+        (plus its centre and vertices); points outside the region are discarded.
+    local_refine : callable z0 -> z, optional
+        Local optimiser started from the best point (at the start and at the end); its
+        result is used only if it is in the region and better.
+    point_lower : callable z -> float, optional
+        Rigorous lower bound of ``f`` at a point; applied to the final witness.
+    boundary_upper_bound : callable Box -> float, optional
+        Used instead of ``upper_bound`` on boxes classified ``BOUNDARY``; it must bound
+        ``f`` over ``box ∩ region`` (e.g. ``lambda b: fn.lambda_max_upper(b, region)``).
+    seed : int
+        Seed of the sampling.
+    min_rel_width : float
+        Boxes whose widths relative to the region's box are all below this are not split.
+
+    Returns
+    -------
+    SupResult
+        ``upper`` is the largest bound of the open boxes when the search stops (``None``
+        if infinite); ``lower``/``witness`` the best point found.
+
+    Notes
+    -----
+    When the region has affine constraints, each ``BOUNDARY`` box is first replaced by the
+    bounding box of its exact polytope ``box ∩ {affine constraints}`` (dropped if that is
+    empty), and the polytope's vertices join the candidate points of the lower bound.
+    """
+    if not (rel_tol >= 0 and abs_tol >= 0):
+        raise ValueError("maximize: rel_tol and abs_tol must be >= 0")
+    if int(box_budget) < 1 or int(samples) < 0:
+        raise ValueError("maximize: box_budget must be >= 1 and samples >= 0")
+    rng = np.random.default_rng(seed)
+    box0 = region.box
+    d = box0.dim
+    best = _Incumbent(region)
+
+    parts = [box0.sample(int(samples), rng), box0.mid[None, :]]
+    if d <= 10:
+        parts.append(box0.vertices())
+    Z = np.vstack(parts)
+    Z = Z[region.feasible_mask(Z)]
+    if Z.shape[0]:
+        best.offer(Z, _safe_values(values, Z))
+
+    refined_from: list[np.ndarray | None] = [None]
+
+    def refine() -> None:
+        if local_refine is None or best.z is None or refined_from[0] is best.z:
+            return
+        start = best.z
+        refined_from[0] = start
+        try:
+            z = np.asarray(local_refine(start.copy()), dtype=float).reshape(-1)
+        except (ArithmeticError, ValueError, RuntimeError):
+            return
+        if z.shape == (d,) and np.all(np.isfinite(z)) and region.feasible_mask(z[None])[0]:
+            best.offer(z[None, :], _safe_values(values, z[None, :]))
+        refined_from[0] = best.z
+
+    refine()
+
+    scale = np.where(box0.widths > 0, box0.widths, 1.0)
+    cls0 = region.classify(box0)
+    if cls0 is Classification.OUTSIDE:
+        return SupResult(upper=-math.inf, lower=-math.inf, witness=None, boxes=0, gap=0.0,
+                         converged=True, message="the region is empty (proven)")
+    linear = region.has_linear_constraints
+    root_bound = (boundary_upper_bound if (cls0 is Classification.BOUNDARY
+                                           and boundary_upper_bound is not None)
+                  else upper_bound)
+    heap: list[tuple[float, int, Box, Classification]] = []
+    heapq.heappush(heap, (-_safe_bound(root_bound, box0), 0, box0, cls0))
+    boxes, counter = 1, 1
+    pending: list[np.ndarray] = []
+
+    def flush() -> None:
+        if pending:
+            P = np.array(pending)
+            pending.clear()
+            P = P[region.feasible_mask(P)]
+            if P.shape[0]:
+                best.offer(P, _safe_values(values, P))
+
+    message = ""
+    while True:
+        if not heap:
+            message = "every box was proven outside the region"
+            break
+        top = -heap[0][0]
+        if _close(top, best.value, rel_tol, abs_tol):
+            message = "converged"
+            break
+        if boxes >= box_budget:
+            flush()
+            if _close(top, best.value, rel_tol, abs_tol):
+                message = "converged"
+            else:
+                message = f"box budget ({box_budget}) spent"
+            break
+        _, _, box, cls = heapq.heappop(heap)
+        children = box.split(scale)
+        if (np.max(box.widths / scale) <= min_rel_width
+                or any(np.array_equal(c.widths, box.widths) for c in children)):
+            heapq.heappush(heap, (-top, counter, box, cls))
+            message = "a box too small to split still holds the largest bound"
+            break
+        for child in children:
+            ccls = cls if cls is Classification.INSIDE else region.classify(child)
+            if ccls is Classification.OUTSIDE:
+                continue
+            bound = upper_bound
+            if ccls is Classification.BOUNDARY:
+                if linear:
+                    piece = region.linear_piece(child)
+                    if piece is None:
+                        continue
+                    child = piece.box
+                    pending.extend(piece.vertex_points())
+                if boundary_upper_bound is not None:
+                    bound = boundary_upper_bound
+            cub = min(_safe_bound(bound, child), top)  # the parent's bound covers it
+            boxes += 1
+            heapq.heappush(heap, (-cub, counter, child, ccls))
+            counter += 1
+            pending.append(child.mid)
+        if len(pending) >= _CENTRE_BATCH:
+            flush()
+
+    flush()
+    refine()
+    if not heap:
+        upper = -math.inf
+    else:
+        upper = -heap[0][0]
+    converged = (not heap) or _close(upper, best.value, rel_tol, abs_tol)
+    if converged and message != "converged" and heap:
+        message = "converged"
+    lower, rigorous = best.value, False
+    if point_lower is not None and best.z is not None:
+        pl = float(point_lower(best.z))
+        if math.isfinite(pl):
+            lower, rigorous = min(pl, best.value), True
+            # the stopping test used float values; re-judge it with the proven one
+            converged = (not heap) or _close(upper, lower, rel_tol, abs_tol)
+            if not converged and message == "converged":
+                message = "the float lower bound met the tolerance but its proven value " \
+                          "does not"
+    if best.z is None:
+        message += "; no point of the region was found (lower = -inf)"
+    if upper == math.inf:
+        message += "; no finite rigorous upper bound"
+    return SupResult(upper=upper if upper < math.inf else None, lower=lower,
+                     witness=best.z, boxes=boxes, gap=_gap(upper, lower),
+                     converged=bool(converged and upper < math.inf), message=message,
+                     lower_rigorous=rigorous)
+
+
+def minimize(lower_bound: Callable[[Box], float],
+             values: Callable[[np.ndarray], np.ndarray],
+             region: Region, *,
+             point_upper: Callable[[np.ndarray], float] | None = None,
+             boundary_lower_bound: Callable[[Box], float] | None = None,
+             **kwargs) -> InfResult:
+    """Rigorous ``inf_{z in region} f(z)`` by :func:`maximize` of ``-f``.
+
+    ``lower_bound(box)`` is a rigorous lower bound of ``f`` over a box; ``point_upper(z)`` an
+    optional rigorous upper bound at a point; ``boundary_lower_bound`` the mirror of
+    ``boundary_upper_bound``; other keywords as in :func:`maximize` (``local_refine`` must
+    then *minimise* ``f``).
+    """
+    r = maximize(lambda b: -lower_bound(b), lambda Z: -np.asarray(values(Z), dtype=float),
+                 region,
+                 point_lower=(lambda z: -point_upper(z)) if point_upper is not None else None,
+                 boundary_upper_bound=((lambda b: -boundary_lower_bound(b))
+                                       if boundary_lower_bound is not None else None),
+                 **kwargs)
+    return InfResult(lower=None if r.upper is None else -r.upper, upper=-r.lower,
+                     witness=r.witness, boxes=r.boxes, gap=r.gap, converged=r.converged,
+                     message=r.message, upper_rigorous=r.lower_rigorous)
+
+
+class LambdaMaxRefiner:
+    """Local optimiser of ``lambda_max(S(z))`` (or ``lambda_min``) over a region, by IPOPT.
+
+    Solves ``max_{z, v} v^T S(z) v`` s.t. ``v^T v = 1``, ``z`` in the region's box and
+    ``h_k(z) >= margin`` (``min`` for ``sense="min"``); the NLP is built once, calls are
+    cheap. Calling it with ``z0`` returns the best point, among the solver's answer and
+    ``z0``, that is rigorously in the region (``z0`` on any failure; never raises on
+    solver failure).
+
+    Parameters
+    ----------
+    S_casadi_builder : casadi.Function or callable
+        ``z (SX vector) -> S(z)`` (SX matrix), e.g. ``SymmetricMatrixFunction.casadi``.
+    region : Region
+    sense : {"max", "min"}
+    max_iter : int
+        IPOPT iteration limit.
+    """
+
+    def __init__(self, S_casadi_builder, region: Region, *, sense: str = "max",
+                 max_iter: int = 200):
+        if sense not in ("max", "min"):
+            raise ValueError(f"sense must be 'max' or 'min', got {sense!r}")
+        d = region.dim
+        z = ca.SX.sym("z", d)
+        S = ca.SX(S_casadi_builder(z))
+        if S.size1() != S.size2():
+            raise ValueError("S_casadi_builder must return a square matrix")
+        n = S.size1()
+        v = ca.SX.sym("v", n)
+        quad = ca.mtimes([v.T, S, v])
+        cons = [ca.dot(v, v) - 1] + list(region.casadi_constraints(z))
+        nlp = {"x": ca.vertcat(z, v), "f": -quad if sense == "max" else quad,
+               "g": ca.vertcat(*cons)}
+        opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+                "ipopt.max_iter": int(max_iter), "error_on_fail": False}
+        self._solver = ca.nlpsol("lambda_refine", "ipopt", nlp, opts)
+        self._S = ca.Function("S", [z], [S])
+        self._region, self._sense, self._d, self._n = region, sense, d, n
+        k = len(cons) - 1
+        inf = np.inf
+        self._lbx = np.concatenate([region.box.lower, -inf * np.ones(n)])
+        self._ubx = np.concatenate([region.box.upper, inf * np.ones(n)])
+        self._lbg = np.array([0.0] + [_NLP_CONSTRAINT_MARGIN] * k)
+        self._ubg = np.array([0.0] + [inf] * k)
+
+    def _objective(self, z: np.ndarray) -> float:
+        w = np.linalg.eigvalsh(np.array(self._S(z), dtype=float))
+        return float(w[-1]) if self._sense == "max" else -float(w[0])
+
+    def __call__(self, z0: np.ndarray) -> np.ndarray:
+        z0 = np.asarray(z0, dtype=float).reshape(-1)
+        try:
+            S0 = np.array(self._S(z0), dtype=float)
+            if not np.all(np.isfinite(S0)):
+                return z0
+            w, V = np.linalg.eigh(S0)
+            v0 = V[:, -1] if self._sense == "max" else V[:, 0]
+            sol = self._solver(x0=np.concatenate([z0, v0]), lbx=self._lbx, ubx=self._ubx,
+                               lbg=self._lbg, ubg=self._ubg)
+            z = np.clip(np.array(sol["x"], dtype=float).reshape(-1)[: self._d],
+                        self._region.box.lower, self._region.box.upper)
+            if not (np.all(np.isfinite(z)) and self._region.contains_point(z)):
+                return z0
+            f0, f1 = self._objective(z0), self._objective(z)
+            return z if (math.isfinite(f1) and not f1 < f0) else z0
+        except (RuntimeError, ValueError, ArithmeticError, np.linalg.LinAlgError):
+            return z0
+
+
+def local_maximize_lambda_max(S_casadi_builder, region: Region,
+                              z0: np.ndarray) -> np.ndarray:
+    """One-shot :class:`LambdaMaxRefiner` (builds the NLP each call; reuse a refiner when
+    calling repeatedly)."""
+    return LambdaMaxRefiner(S_casadi_builder, region)(z0)
+
+
+def _check_symbols(fn_symbols, region: Region) -> None:
+    if tuple(fn_symbols) != tuple(region.symbols):
+        raise ValueError(f"function variables {fn_symbols} differ from the region's "
+                         f"{region.symbols}")
+
+
+def sup_lambda_max(fn: SymmetricMatrixFunction, region: Region, *, local: bool = True,
+                   **kwargs) -> SupResult:
+    """``sup_{z in region} lambda_max(S(z))`` with the Taylor/naive bound, IPOPT refinement
+    (``local=True``) and a rigorous lower bound at the witness."""
+    _check_symbols(fn.symbols, region)
+    refine = LambdaMaxRefiner(fn.casadi, region, sense="max") if local else None
+    return maximize(fn.lambda_max_upper, fn.lambda_max_values, region, local_refine=refine,
+                    point_lower=lambda z: fn.lambda_max_at(z).lower,
+                    boundary_upper_bound=lambda b: fn.lambda_max_upper(b, region), **kwargs)
+
+
+def inf_lambda_min(fn: SymmetricMatrixFunction, region: Region, *, local: bool = True,
+                   **kwargs) -> InfResult:
+    """``inf_{z in region} lambda_min(S(z))``, the mirror of :func:`sup_lambda_max`."""
+    _check_symbols(fn.symbols, region)
+    refine = LambdaMaxRefiner(fn.casadi, region, sense="min") if local else None
+    return minimize(fn.lambda_min_lower, fn.lambda_min_values, region, local_refine=refine,
+                    point_upper=lambda z: fn.lambda_min_at(z).upper,
+                    boundary_lower_bound=lambda b: fn.lambda_min_lower(b, region), **kwargs)
+
+
+def sup_ratio(fn: RatioFunction, region: Region, **kwargs) -> SupResult:
+    """``sup_{z in region, z != z_e} ||N(z)|| / ||sigma(D(z))||`` (no local refinement)."""
+    _check_symbols(fn.symbols, region)
+    return maximize(fn.ratio_upper, fn.ratio_values, region,
+                    point_lower=lambda z: fn.ratio_at(z).lower,
+                    boundary_upper_bound=lambda b: fn.ratio_upper(b, region), **kwargs)
