@@ -114,6 +114,8 @@ def _summary(cert, out_dir: Path) -> None:
     print(f"model checks: {len(cert.model_checks) - len(fails)} pass, {len(fails)} not")
     for c in fails:
         print(f"  {c.status.value}: {c.name} {c.equation}")
+    for a in cert.assumptions:
+        print(f"  {a.status.value:<12} {a.name}")
     for c in cert.conditions:
         margin = "n/a" if c.margin is None else f"{c.margin:.4g} {c.unit}".strip()
         print(f"  {c.equation:>6} {c.status.value:<12} margin {margin}")

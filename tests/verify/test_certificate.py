@@ -1,0 +1,206 @@
+"""pytest checks of the stability certificates (issue: verification engine).
+
+Closed forms come from the paper's Section 4 matrices; soundness is checked against dense
+samples of each quantity over Ω; the example designs must get the verdicts they claim.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+import sympy as sp
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rnpid_verify.certificate import ConstantBound, Status, Verdict
+from rnpid_verify.config import parse_config
+from rnpid_verify.derivations.checks import model_checks
+from rnpid_verify.derivations.codegen import to_numpy
+from rnpid_verify.derivations.model import build_model
+from rnpid_verify.verify.certify import verify, verdict_of
+from rnpid_verify.verify.conditions import condition_34
+from tests.conftest import load_example_dict
+
+
+def _verify(data: dict):
+    config = parse_config(data)
+    model = build_model(config)
+    checks = model_checks(model, list(zip(config.workspace.q_lower, config.workspace.q_upper)))
+    return config, model, verify(config, model, checks)
+
+
+@pytest.fixture(scope="module")
+def paper1():
+    return _verify(load_example_dict("paper_case1.toml"))
+
+
+@pytest.fixture(scope="module")
+def certified():
+    return _verify(load_example_dict("certified_two_link.toml"))
+
+
+def _dense_grid(config, region, k=120):
+    lo, hi = region.box.lower, region.box.upper
+    axes = [np.linspace(a, b, k) for a, b in zip(lo, hi)]
+    Z = np.stack(np.meshgrid(*axes, indexing="ij")).reshape(len(lo), -1).T
+    return Z[region.feasible_mask(Z)]
+
+
+def _norms(fn, Z):
+    vals = fn(*Z.T)
+    vals = vals.reshape(vals.shape[0], -1, Z.shape[0]) if vals.ndim == 3 else \
+        vals.reshape(vals.shape[0], 1, Z.shape[0])
+    return np.array([np.linalg.norm(vals[:, :, k], 2) for k in range(Z.shape[0])])
+
+
+# --- closed forms of Section 4 -----------------------------------------------------------
+def test_closed_forms_of_the_paper_arm(paper1):
+    """For the printed M and the Christoffel C of Section 4 on Ω (q1 − q2 ∈ [0.1, 1.9]):
+    C(q, v)v = 3.2 sin(q1 − q2)[v2², −v1²] gives k_c = 3.2 max|sin(q1 − q2)| = 3.2;
+    eig M = 4.8 ± sqrt(1.6² + 3.2² cos²(q1 − q2)), extreme at q1 − q2 = 0.1;
+    J − Ĵ = 0.1[[−cos q1, cos q2], [sin q1, −sin q2]] gives p = 0.1 sqrt(1 + max|cos(q1 − q2)|)."""
+    _, _, v = paper1
+    c = v.constants
+    r = math.sqrt(1.6**2 + 3.2**2 * math.cos(0.1) ** 2)
+    expected = {
+        "k_c": 3.2,
+        "lambda_max_M": 4.8 + r,
+        "p": 0.1 * math.sqrt(1 + math.cos(0.1)),
+    }
+    for name, value in expected.items():
+        assert c[name].lower <= value * (1 + 1e-12) and value <= c[name].upper, name
+        assert c[name].gap <= 1e-3 + 1e-12, name
+    lam_min = 4.8 - r
+    assert c["lambda_min_M"].lower <= lam_min <= c["lambda_min_M"].upper
+
+
+def test_paper_case1_equilibrium(paper1):
+    # x_d = [1.2 0.9] on the branch q2 < q1: σ = atan2(1.2, 0.9), δ = acos(1.5 / 1.6).
+    _, _, v = paper1
+    sigma, delta = math.atan2(1.2, 0.9), math.acos(1.5 / 1.6)
+    np.testing.assert_allclose(v.equilibrium.center, [sigma + delta, sigma - delta], atol=1e-12)
+    assert all(b.contains(x) for b, x in zip(v.equilibrium.balls, v.equilibrium.center))
+
+
+def test_paper_case1_verdict_and_the_reasons(paper1):
+    _, _, v = paper1
+    cond = {c.equation: c for c in v.conditions}
+    assert v.verdict is Verdict.VIOLATED
+    # (28): |Ĵ⁻ᵀ(q_e)g(q_e)| exceeds m_I ε_I = 15 (K_I = I).
+    assert cond["(28)"].status is Status.FAILS
+    assert cond["(34)"].status is Status.FAILS
+
+
+# --- soundness: rigorous bounds dominate dense samples, lower values are attained ---------
+SAMPLED = {
+    "p": lambda q: q.jacobian_error,
+    "sup_norm_Jhat_inv": lambda q: q.Jhat_inv,
+    "sup_norm_Jhat_invT_M": lambda q: q.Jhat_invT_M,
+}
+
+
+@pytest.mark.parametrize("name", sorted(SAMPLED))
+def test_upper_dominates_dense_sample_and_lower_is_attained(certified, name):
+    config, model, v = certified
+    expr = SAMPLED[name](v.quantities)
+    fn = to_numpy(model.q, expr)
+    Z = _dense_grid(config, v.region)
+    sample_max = _norms(fn, Z).max()
+    c = v.constants[name]
+    assert c.rigorous and c.upper >= sample_max
+    at_witness = _norms(fn, np.array([c.witness_q]))[0]
+    assert at_witness == pytest.approx(c.lower, rel=1e-9)
+    assert v.region.contains_point(c.witness_q)
+
+
+def test_mu_bar_dominates_samples_near_and_far_from_q_e(certified):
+    config, model, v = certified
+    qe = v.equilibrium.center
+    subs = dict(zip(v.quantities.qe, map(sp.Rational, qe)))
+    ups = to_numpy(model.q, v.quantities.upsilon.subs(subs))
+    xerr = to_numpy(model.q, v.quantities.x_error.subs(subs))
+    from rnpid_verify.derivations.shaping import ShapingFunction
+
+    s = ShapingFunction.from_config(config.shaping("s"))
+    Z = np.vstack([_dense_grid(config, v.region, 80),
+                   qe + 1e-4 * np.random.default_rng(1).standard_normal((400, 2))])
+    Z = Z[v.region.feasible_mask(Z)]
+    U, X = ups(*Z.T).reshape(2, -1), xerr(*Z.T).reshape(2, -1)
+    ratio = np.linalg.norm(U, axis=0) / np.linalg.norm(s.values(X), axis=0)
+    assert np.nanmax(ratio) <= v.constants["mu_bar"].upper
+
+
+# --- monotonicity ------------------------------------------------------------------------
+@settings(max_examples=30)
+@given(name=st.sampled_from(["p", "mu_bar", "sup_lambda_max_Jhat_invT_Kv_Jhat_inv", "eta"]),
+       factor=st.floats(1.0, 50.0))
+def test_raising_a_constant_never_certifies(certified, name, factor):
+    config, _, v = certified
+    before = condition_34(config, v.constants)
+    raised = dict(v.constants)
+    c = raised[name]
+    raised[name] = dataclasses.replace(c, upper=c.upper * factor)
+    after = condition_34(config, raised)
+    for b, a in zip(before, after):
+        if b.status is not Status.HOLDS:
+            assert a.status is not Status.HOLDS
+        if a.margin is not None and b.margin is not None:
+            assert a.margin <= b.margin + 1e-12
+
+
+def test_raising_p_in_the_config_never_certifies():
+    data = load_example_dict("certified_two_link.toml")
+    data["estimate"]["p"] = 5.0
+    _, _, v = _verify(data)
+    assert v.verdict is not Verdict.CERTIFIED
+    assert {c.equation: c.status for c in v.conditions}["(34)"] is Status.FAILS
+
+
+def test_verdict_rules():
+    from rnpid_verify.certificate import AssumptionResult, ConditionResult
+
+    holds = ConditionResult("(34)", Status.HOLDS, 1.0, None, "")
+    fails = ConditionResult("(33)", Status.FAILS, -1.0, None, "")
+    unk = ConditionResult("(28)", Status.INCONCLUSIVE, None, None, "")
+    a = [AssumptionResult("A1", Status.HOLDS, "")]
+    assert verdict_of(a, [holds]) is Verdict.CERTIFIED
+    assert verdict_of(a, [holds, unk]) is Verdict.INCONCLUSIVE
+    assert verdict_of(a, [holds, unk, fails]) is Verdict.VIOLATED
+    assert verdict_of([], []) is Verdict.INCONCLUSIVE
+
+
+# --- the example designs -----------------------------------------------------------------
+def test_certified_example_is_certified_with_positive_margins(certified):
+    _, _, v = certified
+    assert v.verdict is Verdict.CERTIFIED
+    assert all(a.status is Status.HOLDS for a in v.assumptions)
+    for c in v.conditions:
+        assert c.status is Status.HOLDS
+        assert c.margin is None or c.margin > 0, c.equation
+    assert all(b.rigorous for k, b in v.constants.items())
+
+
+def test_violated_example_is_not_certified():
+    _, _, v = _verify(load_example_dict("violated_two_link.toml"))
+    assert v.verdict is Verdict.VIOLATED
+    assert {c.equation: c.status for c in v.conditions}["(34)"] is Status.FAILS
+
+
+def test_workspace_through_a_singularity_has_no_finite_supremum():
+    data = load_example_dict("certified_two_link.toml")
+    data["workspace"] = {"q_lower": [0.0, 0.0], "q_upper": [1.2, 0.6]}  # contains q1 = q2
+    _, _, v = _verify(data)
+    nonsing = {a.name: a.status for a in v.assumptions}
+    assert nonsing["Ĵ(q) nonsingular on Ω"] in (Status.FAILS, Status.INCONCLUSIVE)
+    assert v.verdict is not Verdict.CERTIFIED
+    assert all(c.upper is None for c in v.constants.values())
+
+
+def test_constant_bounds_are_consistent(certified):
+    for name, c in certified[2].constants.items():
+        assert isinstance(c, ConstantBound)
+        if c.upper is not None and c.lower is not None:
+            assert c.lower <= c.upper, name
