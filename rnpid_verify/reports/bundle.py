@@ -1,0 +1,32 @@
+"""Everything a report renders, gathered by the CLI (reports only render what they get)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from ..certificate import Certificate
+from ..config import Config
+
+__all__ = ["ReportBundle"]
+
+
+@dataclass(frozen=True, eq=False)
+class ReportBundle:
+    """``config_text`` is the config file as given; ``verification`` is a
+    :class:`rnpid_verify.verify.certify.Verification` (or None when it was not run);
+    ``simulations`` a list of :class:`rnpid_verify.sim.result.SimResult`; ``claims`` the
+    paper-claims table of the simulations; ``maps`` a list of
+    :class:`rnpid_verify.verify.map_result.MapResult`; ``audit`` the proof audit, when run."""
+
+    config: Config
+    config_text: str
+    certificate: Certificate
+    verification: Any = None
+    model: Any = None
+    simulations: list = field(default_factory=list)
+    claims: list = field(default_factory=list)
+    maps: list = field(default_factory=list)
+    synthesis: Any = None
+    audit: Any = None
+    timings: dict[str, float] = field(default_factory=dict)
