@@ -15,17 +15,23 @@ import sympy as sp
 
 from .model import ArmModel
 
-__all__ = ["Quantities", "bound_quantities", "inverse", "equilibrium_symbols"]
+__all__ = ["Quantities", "bound_quantities", "inverse", "equilibrium_symbols", "symmetric_part"]
 
 
 def equilibrium_symbols(n: int) -> tuple[sp.Symbol, ...]:
     return tuple(sp.symbols(f"qe1:{n + 1}", real=True))
 
 
+def symmetric_part(A: sp.Matrix) -> sp.Matrix:
+    """(A + Aᵀ)/2: equal to A when A is symmetric, and symmetric term by term as SymPy sees
+    it (products such as Ĵ⁻ᵀMĴ⁻¹ are symmetric only after simplification)."""
+    return (A + A.T) / 2
+
+
 def inverse(A: sp.Matrix) -> sp.Matrix:
     """A⁻¹ as adjugate / determinant (no pivoting branches, one rational form)."""
     det = sp.simplify(A.det())
-    return (A.adjugate() / det).applyfunc(sp.simplify)
+    return A.adjugate() / det
 
 
 @dataclass(frozen=True, eq=False)
@@ -61,14 +67,16 @@ def bound_quantities(model: ArmModel) -> Quantities:
     Jhat_invT_e = Jhat_invT.subs(to_e, simultaneous=True)
     g_e = model.g.subs(to_e, simultaneous=True)
     eye = sp.eye(n)
-    Jhat_invT_M = (Jhat_invT * model.M).applyfunc(sp.simplify)
+    # Products stay unsimplified: code generation shares subexpressions (cse), and SymPy's
+    # trigonometric simplification of these rational forms costs seconds for nothing.
+    Jhat_invT_M = Jhat_invT * model.M
     return Quantities(
         q=q, qe=qe,
         Jhat_inv=Jhat_inv,
         Jhat_invT=Jhat_invT,
-        jacobian_error=(model.J - model.Jhat).applyfunc(sp.simplify),
+        jacobian_error=model.J - model.Jhat,
         Jhat_invT_M=Jhat_invT_M,
-        Jhat_invT_M_Jhat_inv=(Jhat_invT_M * Jhat_inv).applyfunc(sp.simplify),
+        Jhat_invT_M_Jhat_inv=symmetric_part(Jhat_invT_M * Jhat_inv),
         gravity_term=Jhat_invT * (model.g - g_e),
         jacobian_term=Jhat_invT * (eye - model.Jhat.T * Jhat_invT_e) * g_e,
         jacobian_term_printed=Jhat_invT * (eye - model.Jhat * Jhat_invT_e) * g_e,

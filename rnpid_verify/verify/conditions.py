@@ -21,7 +21,7 @@ from ..certificate import ConditionResult, ConstantBound, Status
 from ..config import Config
 from ..derivations.codegen import to_arb
 from ..derivations.model import ArmModel, exact
-from ..derivations.quantities import Quantities
+from ..derivations.quantities import Quantities, symmetric_part
 from ..derivations.shaping import ShapingFunction
 from .boxes import Region
 from .branch_and_bound import inf_lambda_min
@@ -320,7 +320,7 @@ def condition_33(config: Config, model: ArmModel, quantities: Quantities, region
     alpha = exact(config.controller.alpha)
     Kp, Kv = (sp.Matrix([[exact(v) for v in row] for row in g[k]]) for k in ("K_p", "K_v"))
     B = quantities.Jhat_invT_M_Jhat_inv
-    KvJ = (quantities.Jhat_invT * Kv * quantities.Jhat_inv).applyfunc(sp.simplify)
+    KvJ = symmetric_part(quantities.Jhat_invT * Kv * quantities.Jhat_inv)
     mu_up, mu_lo = mu_bar.upper, mu_bar.lower
     if mu_up is None:
         return ConditionResult("(33)", Status.INCONCLUSIVE, None, None,
@@ -334,7 +334,7 @@ def condition_33(config: Config, model: ArmModel, quantities: Quantities, region
         # Saturation: T_s = diag(t), t_i ∈ {0, ρ_i}. The matrix for a support S is the
         # S-principal submatrix of the one with every t_i = ρ_i, so that one decides all.
         T = sp.diag(*[max(v for v in t) for t in slope_sets])
-        Q = _sym(A * T) - alpha**2 * T * B * T
+        Q = symmetric_part(A * T) - alpha**2 * T * B * T
         return _pd_over_region("(33)", Q, mu_sym, mu_up, mu_lo, model.q, region, config,
                                "T_s = diag(ρ) (saturation: T_s takes the values {0, ρ_i} "
                                "per axis; every support is a principal submatrix of this one)")
@@ -353,7 +353,7 @@ def condition_33(config: Config, model: ArmModel, quantities: Quantities, region
             sub = Region(region.box, region.symbols, tuple(cons))
             T = sp.diag(*[exact(s.rho[i]) for i in idx])
             A_S = A.extract(idx, idx)
-            Q = _sym(A_S * T) - alpha**2 * T * B.extract(idx, idx) * T
+            Q = symmetric_part(A_S * T) - alpha**2 * T * B.extract(idx, idx) * T
             res = _pd_over_region("(33)", Q, mu_sym, mu_up, mu_lo, model.q, sub, config,
                                   f"coupled T_s(x̃(q)) on the part of Ω where the linear zone "
                                   f"holds exactly on axes {[i + 1 for i in idx]}")
@@ -366,7 +366,7 @@ def condition_33(config: Config, model: ArmModel, quantities: Quantities, region
         x_err = quantities.x_error.subs(dict(zip(quantities.qe, [sp.Rational(float(v))
                                                                  for v in q_e])))
         T = sp.diag(*[s.sympy_slope(i, x_err[i]) for i in range(n)])
-        Q = _sym(A * T) - alpha**2 * T * B * T
+        Q = symmetric_part(A * T) - alpha**2 * T * B * T
         return _pd_over_region("(33)", Q, mu_sym, mu_up, mu_lo, model.q, region, config,
                                "coupled T_s(x̃(q))")
     return ConditionResult(
@@ -379,10 +379,6 @@ def condition_33(config: Config, model: ArmModel, quantities: Quantities, region
 
 def _rank(res: ConditionResult) -> int:
     return {Status.FAILS: 0, Status.INCONCLUSIVE: 1, Status.HOLDS: 2}[res.status]
-
-
-def _sym(A: sp.Matrix) -> sp.Matrix:
-    return ((A + A.T) / 2).applyfunc(sp.simplify)
 
 
 def _pd_over_region(eq: str, Q: sp.Matrix, mu_sym, mu_up: float, mu_lo, q, region: Region,

@@ -10,6 +10,8 @@ arithmetic. Infima (λ_m{M}) are mirrored: their rigorous side is the lower boun
 from __future__ import annotations
 
 import math
+import multiprocessing
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -21,7 +23,7 @@ from flint import arb
 from ..certificate import ConstantBound
 from ..config import Config
 from ..derivations.model import ArmModel, exact
-from ..derivations.quantities import Quantities
+from ..derivations.quantities import Quantities, symmetric_part
 from ..derivations.shaping import ShapingFunction
 from .boxes import Box, Region
 from .branch_and_bound import InfResult, SupResult, inf_lambda_min, sup_lambda_max, sup_ratio
@@ -101,10 +103,15 @@ class ConstantsEngine:
     def _at_qe(self, expr: sp.Matrix) -> sp.Matrix:
         return expr.subs(self._qe_subs)
 
+    def _options(self, name: str) -> dict:
+        if name in ETA_PARTS or name == "p_derived":
+            return self._bb | {"rel_tol": self._bb["rel_tol"] / 2}
+        return self._bb
+
     def _sup_norm(self, name: str, A: sp.Matrix, what: str) -> ConstantBound:
         t = time.perf_counter()
         fn = SymmetricMatrixFunction(norm_embedding(A), self.model.q)
-        res = sup_lambda_max(fn, self.region, **self._bb)
+        res = sup_lambda_max(fn, self.region, **self._options(name))
         return self._store(name, _from_sup(
             res, "branch and bound, arb ball arithmetic with second-order Taylor forms "
                  "(spectral norm as λ_max of [[0, A], [Aᵀ, 0]]); lower value by sampling + "
@@ -179,7 +186,7 @@ class ConstantsEngine:
                       np.r_[self.region.box.upper, np.ones(n - 1)])
             region = Region(box, syms, self.region.constraints)
             res = sup_lambda_max(SymmetricMatrixFunction(norm_embedding(expr), syms), region,
-                                 **self._bb)
+                                 **self._options("k_c"))
             boxes += res.boxes
             uppers.append(res.upper)
             if best is None or (res.lower is not None and res.lower > (best.lower or -1)):
@@ -279,7 +286,7 @@ class ConstantsEngine:
     def sup_lambda_max_Jhat_invT_Kv_Jhat_inv(self) -> ConstantBound:
         t = time.perf_counter()
         Kv = _exact_matrix(self.config.gains()["K_v"])
-        S = (self.quantities.Jhat_invT * Kv * self.quantities.Jhat_inv).applyfunc(sp.simplify)
+        S = symmetric_part(self.quantities.Jhat_invT * Kv * self.quantities.Jhat_inv)
         res = sup_lambda_max(SymmetricMatrixFunction(S, self.model.q), self.region, **self._bb)
         return self._store("sup_lambda_max_Jhat_invT_Kv_Jhat_inv", _from_sup(
             res, "branch and bound, arb ball arithmetic with Taylor forms",
@@ -309,23 +316,63 @@ class ConstantsEngine:
             seconds=time.perf_counter() - t))
 
     def eta(self) -> ConstantBound:
-        return self._store("eta", compose_eta(self.config, {n: self.get(n) for n in (
-            "k_c", "p", "sup_norm_Jhat_inv", "sup_norm_Jhat_T", "sup_norm_Jhat_invT_M")}))
+        return self._store("eta", compose_eta(self.config, {n: self.get(n) for n in ETA_PARTS}))
 
-    def all(self, progress: Progress | None = None) -> dict[str, ConstantBound]:
-        names = ["p", "k_c", "k_g", "k_g_bar", "k_j", "k_j_bar", "mu_bar", "lambda_min_M",
-                 "lambda_max_M", "sup_norm_Jhat_inv", "sup_norm_Jhat_T",
-                 "sup_norm_Jhat_invT_M", "sup_lambda_max_Jhat_invT_Kv_Jhat_inv", "eta"]
+    def names(self) -> list[str]:
+        names = list(CONSTANT_NAMES)
         if self.config.controller.law == "rnpid_gravity":
             names.append("sup_abs_g_hat")
+        return names
+
+    def all(self, progress: Progress | None = None, workers: int | None = None
+            ) -> dict[str, ConstantBound]:
+        """Every constant. With ``workers`` > 1 the independent suprema run in forked
+        processes (each inherits the compiled functions); η is composed afterwards."""
+        names = self.names()
+        independent = [n for n in names if n not in ("eta", "p")] + (
+            ["p_derived"] if self.config.estimate.p != "derive" else ["p"])
+        workers = _default_workers() if workers is None else workers
+        if workers > 1 and len(independent) > 1:
+            global _FORKED_ENGINE
+            _FORKED_ENGINE = self
+            ctx = multiprocessing.get_context("fork")
+            with ctx.Pool(workers) as pool:
+                for k, (name, bound, extra) in enumerate(
+                        pool.imap_unordered(_compute_in_child, independent)):
+                    self.cache[name] = bound
+                    if extra is not None:
+                        self.g_hat_per_joint = extra
+                    if progress:
+                        progress(f"{name} ({k + 1}/{len(names)})")
+            _FORKED_ENGINE = None
         for k, name in enumerate(names):
-            if progress:
+            if name not in self.cache and progress:
                 progress(f"{name} ({k + 1}/{len(names)})")
             self.get(name)
         out = {n: self.cache[n] for n in names}
         if "p_derived" in self.cache and self.config.estimate.p != "derive":
             out["p_derived"] = self.cache["p_derived"]
         return out
+
+
+CONSTANT_NAMES = ("p", "k_c", "k_g", "k_g_bar", "k_j", "k_j_bar", "mu_bar", "lambda_min_M",
+                  "lambda_max_M", "sup_norm_Jhat_inv", "sup_norm_Jhat_T", "sup_norm_Jhat_invT_M",
+                  "sup_lambda_max_Jhat_invT_Kv_Jhat_inv", "eta")
+# The suprema η is composed of (products of two of them): computed to half the tolerance so
+# that η's own gap stays within it.
+ETA_PARTS = ("k_c", "p", "sup_norm_Jhat_inv", "sup_norm_Jhat_T", "sup_norm_Jhat_invT_M")
+
+_FORKED_ENGINE: ConstantsEngine | None = None
+
+
+def _default_workers() -> int:
+    return max(1, min(4, os.cpu_count() or 1))
+
+
+def _compute_in_child(name: str):
+    engine = _FORKED_ENGINE
+    bound = engine.get(name)
+    return name, bound, getattr(engine, "g_hat_per_joint", None)
 
 
 def _numpy_of(symbols, expr):

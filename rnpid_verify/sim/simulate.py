@@ -1,0 +1,153 @@
+"""``simulate``: one closed-loop run of one scheme in one scenario, as a :class:`SimResult`.
+
+The grids: outputs every ``simulation.dt_output`` from 0 to ``t_final`` (t_final included).
+On the sampled path the integration grid is the union of the output times and the instants
+where a held input changes (the disturbance and noise sample instants); outputs are picked
+from it. Errors in the arguments raise (misuse); a failed integration is a status.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config import Config
+from ..derivations.model import ArmModel
+from .closed_loop import PlantSwitches, build_closed_loop, initial_state
+from .controllers import SCHEMES
+from .integrators import RawTrajectory, integrate_continuous, integrate_sampled
+from .metrics import compute_metrics
+from .result import SimResult
+from .signals import generate_inputs, switching_times
+from .tolerances import ROSENBROCK_SUBSTEPS, TIME_GRID_TOL
+
+__all__ = ["SimOptions", "simulate", "output_grid", "SCENARIOS"]
+
+SCENARIOS = ("nominal", "perturbed")
+
+
+@dataclass(frozen=True)
+class SimOptions:
+    """Settings of the numerical method (the physics is in the config and the switches).
+
+    ``sampled_method``: "rodas4" (fixed step, default) or "cvodes" (restarted per hold
+    interval, error-controlled). ``substeps``: Rodas4 steps per hold interval. ``jit``: compile
+    the Rodas4 step with the system C compiler (None: when one is available).
+    ``t_final``/``rtol``/``atol``: override the config's values when not None.
+    """
+
+    sampled_method: str = "rodas4"
+    substeps: int = ROSENBROCK_SUBSTEPS
+    jit: bool | None = None
+    t_final: float | None = None
+    rtol: float | None = None
+    atol: float | None = None
+
+
+def output_grid(t_final: float, dt: float) -> np.ndarray:
+    """0, dt, 2 dt, ... up to t_final, with t_final itself as the last point."""
+    k = int(math.floor(t_final / dt + TIME_GRID_TOL / dt))
+    t = np.arange(k + 1) * dt
+    if t_final - t[-1] > TIME_GRID_TOL:
+        t = np.append(t, t_final)
+    return t
+
+
+def _union(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    merged = np.sort(np.concatenate([a, b]))
+    keep = np.append(True, np.diff(merged) > TIME_GRID_TOL)
+    return merged[keep]
+
+
+def _pick(grid: np.ndarray, times: np.ndarray) -> np.ndarray:
+    idx = np.searchsorted(grid, times - TIME_GRID_TOL)
+    return np.minimum(idx, grid.size - 1)
+
+
+def simulate(model: ArmModel, config: Config, scheme: str, scenario: str = "nominal", *,
+             seed: int | None = None, switches: PlantSwitches | None = None,
+             options: SimOptions | None = None) -> SimResult:
+    """Simulate ``scheme`` (a :data:`~.controllers.SCHEMES` name) in ``scenario``.
+
+    ``seed`` defaults to ``config.simulation.seed``; ``switches`` override the scenario's
+    plant switches (e.g. saturation off for a cross-check). Returns a frozen
+    :class:`SimResult`; an integration failure is its ``status``, never an exception.
+    """
+    if scheme not in SCHEMES:
+        raise ValueError(f"unknown scheme {scheme!r}; expected one of {list(SCHEMES)}")
+    if scenario not in SCENARIOS and switches is None:
+        raise ValueError(f"unknown scenario {scenario!r}; expected one of {list(SCENARIOS)}")
+    options = options or SimOptions()
+    sim = config.simulation
+    seed = sim.seed if seed is None else int(seed)
+    if seed < 0:
+        raise ValueError(f"seed must be non-negative, got {seed}")
+    switches = switches or PlantSwitches.for_scenario(scenario)
+    t_final = options.t_final if options.t_final is not None else sim.t_final
+    rtol = options.rtol if options.rtol is not None else sim.rtol
+    atol = options.atol if options.atol is not None else sim.atol
+    loop = build_closed_loop(model, config, scheme, switches)
+    xi0 = initial_state(model, config, loop)
+    t_out = output_grid(t_final, sim.dt_output)
+    sampled = _has_sampled_inputs(config, switches)
+    if sampled:
+        grid = _union(t_out, switching_times(config, t_final, disturbance=switches.disturbance,
+                                             noise=switches.noise))
+        inputs = generate_inputs(config, grid[:-1], seed, disturbance=switches.disturbance,
+                                 noise=switches.noise)
+        U = inputs.stacked()
+        raw = integrate_sampled(loop, xi0, grid, U, rtol, atol,
+                                method=options.sampled_method, substeps=options.substeps,
+                                jit=options.jit)
+        picks = _pick(grid, t_out)
+        U_full = np.hstack([U, U[:, -1:]])            # the last point shows the last input
+    else:
+        grid, picks = t_out, np.arange(t_out.size)
+        raw = integrate_continuous(loop, xi0, t_out, rtol, atol)
+        U_full = np.zeros((loop.nu, t_out.size))
+    return _result(model, config, loop, raw, grid, picks, U_full, scheme, scenario, seed,
+                   switches, t_final)
+
+
+def _has_sampled_inputs(config: Config, switches: PlantSwitches) -> bool:
+    sim = config.simulation
+    d = sim.disturbance
+    dist = switches.disturbance and any(
+        np.any(config.vector(v) != 0) for v in (d.random_std, d.square_amplitude,
+                                                d.chirp_amplitude))
+    nz = sim.noise
+    noise = switches.noise and any(v != 0 for v in (nz.q_std, nz.qd_std, nz.x_std))
+    return bool(dist or noise)
+
+
+def _result(model, config, loop, raw: RawTrajectory, grid, picks, U_full, scheme, scenario,
+            seed, switches, t_final) -> SimResult:
+    n = loop.n
+    computed = raw.xi.shape[1]
+    picks = picks[picks < computed]
+    xi = raw.xi[:, picks]
+    U = U_full[:, picks]
+    k = picks.size
+    if k:
+        y = loop.output_map(k)(xi, U).full()
+        x, tau_cmd, tau_app, s_I_w, tau_f = (y[b * n:(b + 1) * n].T for b in range(5))
+    else:
+        x = tau_cmd = tau_app = s_I_w = tau_f = np.zeros((0, n))
+    t = grid[picks]
+    q, qd, w = (xi[loop.slices[s]].T for s in ("q", "qd", "w"))
+    tau_d = U[:n].T if switches.disturbance else np.zeros((k, n))
+    metrics = compute_metrics(model, t, q, x, np.asarray(config.task.x_d), tau_cmd,
+                              np.asarray(loop.spec.tau_max), w)
+    stats = dict(raw.stats)
+    stats["n_outputs"] = int(k)
+    return SimResult(
+        status=raw.status, message=raw.message, scheme=scheme, scenario=scenario, seed=seed,
+        t=np.ascontiguousarray(t), q=np.ascontiguousarray(q), qd=np.ascontiguousarray(qd),
+        x=np.ascontiguousarray(x), tau_cmd=np.ascontiguousarray(tau_cmd),
+        tau_app=np.ascontiguousarray(tau_app), w=np.ascontiguousarray(w),
+        s_I_w=np.ascontiguousarray(s_I_w), tau_d=np.ascontiguousarray(tau_d),
+        tau_f=np.ascontiguousarray(tau_f), metrics=metrics, stats=stats,
+        switches=dict(switches.__dict__), t_final=float(t_final),
+        config_name=config.name)
