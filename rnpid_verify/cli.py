@@ -8,6 +8,7 @@ The one place that reads or writes files, prints, and picks exit codes (DESIGN.m
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -41,6 +42,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("config", help="path to the TOML configuration (see examples/)")
     p.add_argument("--out", metavar="DIR", help="output folder (default rnpid-out/<stem>/)")
     p.add_argument("--quiet", action="store_true", help="print only the final summary")
+    p.add_argument("--no-sim", action="store_true", help="skip the closed-loop simulations")
+    p.add_argument("--no-maps", action="store_true", help="skip the feasibility maps")
+    p.add_argument("--no-audit", action="store_true", help="skip the audit of the proof")
     p.add_argument("--version", action="version", version=f"rnpid-verify {__version__}")
     return p
 
@@ -55,6 +59,9 @@ def atomic_write(path: Path, data: bytes | str) -> None:
             fh.write(raw)
             fh.flush()
             os.fsync(fh.fileno())
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; outputs are ordinary files
         os.replace(tmp, path)
     except BaseException:
         try:
@@ -62,6 +69,35 @@ def atomic_write(path: Path, data: bytes | str) -> None:
         except FileNotFoundError:
             pass
         raise
+
+
+CSV_EVERY = 10  # CSV files hold every 10th output sample; simulations.npz holds them all
+
+
+def _write_simulations(out_dir: Path, result) -> None:
+    """Simulation data: one CSV per run, all runs in one NPZ, the metrics and claims as JSON."""
+    if not result.simulations:
+        return
+    import io
+
+    import numpy as np
+
+    from .certificate import jsonable
+
+    sim_dir = out_dir / "simulations"
+    arrays, summary = {}, []
+    for r in result.simulations:
+        key = f"{r.variant}__{r.scheme}__{r.scenario}"
+        atomic_write(sim_dir / f"{key}.csv", r.csv_text(every=CSV_EVERY))
+        arrays.update({f"{key}/{k}": v for k, v in r.to_arrays().items()})
+        summary.append({"run": key, "status": r.status.name, "message": r.message,
+                        "seed": r.seed, "metrics": dataclasses.asdict(r.metrics)})
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    atomic_write(sim_dir / "simulations.npz", buf.getvalue())
+    payload = {"runs": summary, "paper_claims": [dataclasses.asdict(c) for c in result.claims]}
+    atomic_write(sim_dir / "summary.json",
+                 json.dumps(jsonable(payload), indent=2, ensure_ascii=False, allow_nan=False))
 
 
 def _printer(quiet: bool):
@@ -73,7 +109,8 @@ def _printer(quiet: bool):
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    from .pipeline import run  # heavy imports after argument parsing keeps --help fast
+    # heavy imports after argument parsing keep --help fast
+    from .pipeline import Stages, run
 
     config_path = Path(args.config)
     try:
@@ -88,10 +125,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"rnpid-verify: bad configuration: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     out_dir = Path(args.out) if args.out else Path("rnpid-out") / config_path.stem
+    stages = Stages(simulate=not args.no_sim, maps=not args.no_maps, audit=not args.no_audit)
     try:
-        result = run(config, config_sha256(text), progress=_printer(args.quiet))
+        result = run(config, config_sha256(text), progress=_printer(args.quiet), stages=stages)
         cert = result.certificate
         payload = json.dumps(cert.to_json(), indent=2, ensure_ascii=False, allow_nan=False)
+        _write_simulations(out_dir, result)
         atomic_write(out_dir / "certificate.json", payload + "\n")
     except ConfigError as exc:
         print(f"rnpid-verify: bad configuration: {exc}", file=sys.stderr)
@@ -120,6 +159,8 @@ def _summary(cert, out_dir: Path) -> None:
         margin = "n/a" if c.margin is None else f"{c.margin:.4g} {c.unit}".strip()
         print(f"  {c.equation:>6} {c.status.value:<12} margin {margin}")
     print(f"written: {out_dir / 'certificate.json'}")
+    if (out_dir / "simulations").exists():
+        print(f"written: {out_dir / 'simulations'}/ (CSV, NPZ, summary.json)")
 
 
 if __name__ == "__main__":

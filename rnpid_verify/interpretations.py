@@ -74,5 +74,34 @@ def interpretations(config: Config) -> list[Interpretation]:
             "Remark 3 gives no conditions for (46) ('a similar result can be derived'); the "
             "certificate applies Theorem 1's conditions, which the paper proves for (20)/(21) "
             "only."),
+        Interpretation(
+            "Sch.-A and Sch.-B of Section 4", "Sch.-A is the configured RN-PID law ((46) in "
+            "the paper's cases); Sch.-B is the same law with ε_I = ∞ (s_I(w) = ρ_I w)",
+            "Section 4: Sch.-B is the NPID 'where ε_I = ∞, other parameters are the same as "
+            "Sch.-A'."),
+        Interpretation(
+            "Disturbance τ_d of Section 4", "zero-order hold of a Gaussian signal (variance "
+            "1 (N·m)², 1 kHz) on joint 1; a square wave starting at +1 N·m, 0.5 Hz, plus a "
+            "linear chirp from 0.1 to 2 Hz over 20 s (1 N·m) on joint 2",
+            "The paper gives no sample rate and no chirp parameters.",
+            config_key="simulation.disturbance"),
+        Interpretation(
+            "LuGre friction (56)", "one bristle state per joint, driven by that joint's "
+            "velocity q̇_i; σ0 h(q̇) = f_c + (f_s − f_c) exp(−(q̇/v_s)²) as printed",
+            "(56) is printed for a generic joint i.", config_key="simulation.lugre"),
+        Interpretation(
+            "Back-calculation baseline", "ẇ = Ĵq̇ + αs(x̃) + K_t (ĴᵀK_I T_sI)⁻¹(τ_cmd − τ_app)",
+            "The paper names the scheme without a formula; this form makes each joint's torque "
+            "excess decay at the rate K_t through the integral action.",
+            config_key="controller.back_calculation_gain"),
+        Interpretation(
+            "Conditional-integration baseline", "entry i of ẇ is frozen while an actuator it "
+            "drives further into saturation is saturated, with a 0.1 % boundary layer",
+            "A hard switch makes the loop slide along the limit (a Filippov sliding mode) and "
+            "chatter; the layer keeps the right-hand side continuous."),
+        Interpretation(
+            "Fig. 9", "task-frame orientation offset Δθ = +10° in Ĵ",
+            "The paper says 'joint angle error Δq = 10°' without a sign.",
+            config_key="estimate.orientation_offset_deg"),
     ]
     return out

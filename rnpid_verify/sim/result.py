@@ -156,16 +156,18 @@ class SimResult:
                    variant=np.array(self.variant), seed=np.array(self.seed))
         return out
 
-    def csv_text(self) -> str:
-        """The time series as CSV text (one header row; columns t, q1.., qd1.., ...)."""
+    def csv_text(self, every: int = 1) -> str:
+        """The time series as CSV text (one header row; columns t, q1.., qd1.., ...),
+        keeping every ``every``-th output sample."""
         n = self.q.shape[1] if self.q.ndim == 2 else 0
-        cols, header = [self.t[:, None]], ["t"]
+        cols, header = [self.t[::every, None]], ["t"]
         for name in _SERIES[1:]:
-            cols.append(getattr(self, name))
+            cols.append(getattr(self, name)[::every])
             header += [f"{name}{i + 1}" for i in range(n)]
         buf = io.StringIO()
         buf.write(f"# {self.scheme} {self.scenario} {self.variant} seed={self.seed} "
-                  f"status={self.status.name}\n")
+                  f"status={self.status.name}"
+                  + (f" (every {every}th output sample)" if every > 1 else "") + "\n")
         np.savetxt(buf, np.hstack(cols), delimiter=",", header=",".join(header),
                    comments="", fmt="%.10g")
         return buf.getvalue()
