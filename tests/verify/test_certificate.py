@@ -204,3 +204,36 @@ def test_constant_bounds_are_consistent(certified):
         assert isinstance(c, ConstantBound)
         if c.upper is not None and c.lower is not None:
             assert c.lower <= c.upper, name
+
+
+# --- soundness on random sub-boxes of the workspace (hypothesis) ---------------------------
+@settings(max_examples=12, deadline=None)
+@given(lo=st.tuples(st.floats(0.2, 1.4), st.floats(-0.3, 0.7)),
+       size=st.tuples(st.floats(0.02, 0.6), st.floats(0.02, 0.6)),
+       name=st.sampled_from(["p", "sup_norm_Jhat_T", "lambda_max_M", "k_g_bar"]))
+def test_constants_on_random_sub_boxes_dominate_samples(paper1, lo, size, name):
+    from rnpid_verify.verify.boxes import Box, Region
+    from rnpid_verify.verify.constants import ConstantsEngine
+
+    config, model, v = paper1
+    lower = np.array(lo)
+    upper = np.minimum(lower + np.array(size), [1.6, 0.9])
+    region = Region(Box(lower, upper), model.q, v.region.constraints)
+    Z = np.random.default_rng(0).uniform(lower, upper, (4000, 2))
+    Z = Z[region.feasible_mask(Z)]
+    if not len(Z):
+        return
+    engine = ConstantsEngine(config, model, v.quantities, region, v.equilibrium.center)
+    c = engine.get(name)
+    exprs = {"p": v.quantities.jacobian_error, "sup_norm_Jhat_T": model.Jhat.T,
+             "lambda_max_M": model.M,
+             "k_g_bar": v.quantities.gravity_term.subs(
+                 dict(zip(v.quantities.qe, map(sp.Rational, v.equilibrium.center))))}
+    fn = to_numpy(model.q, exprs[name])
+    if name == "lambda_max_M":
+        vals = fn(*Z.T)
+        samples = np.linalg.eigvalsh(np.moveaxis(vals, -1, 0)).max(axis=1)
+    else:
+        samples = _norms(fn, Z)
+    assert c.upper is not None and c.upper >= samples.max()
+    assert c.lower <= c.upper
