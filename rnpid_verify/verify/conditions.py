@@ -33,13 +33,11 @@ from .rigorous_linalg import (
     lambda_max_upper,
     lambda_min_lower,
 )
+from .tolerances import CONDITION_TOLERANCE, MARGIN_FLOOR
 
 __all__ = ["equilibrium_integral", "condition_28", "condition_48", "condition_33",
-           "condition_34", "actuator_margin", "condition_32", "MARGIN_FLOOR"]
+           "condition_34", "actuator_margin", "condition_32"]
 
-# A condition is proved only with a margin above this relative floor: the enclosure of q_e
-# is exact to ~1e-11 rad and the constants are evaluated at its rational centre.
-MARGIN_FLOOR = 1e-9
 
 
 def _balls(v: Sequence[float]) -> list[arb]:
@@ -386,8 +384,10 @@ def _pd_over_region(eq: str, Q: sp.Matrix, mu_sym, mu_up: float, mu_lo, q, regio
     v = config.verify
     Q_up = Q.subs(mu_sym, sp.Rational(mu_up))
     fn = SymmetricMatrixFunction(Q_up, q)
-    res = inf_lambda_min(fn, region, rel_tol=v.relative_tolerance, box_budget=v.box_budget,
-                         samples=max(256, 64 * v.multistart), seed=config.simulation.seed)
+    # The sign of the infimum decides (33); its size is reported to a looser tolerance.
+    res = inf_lambda_min(fn, region, rel_tol=max(v.relative_tolerance, CONDITION_TOLERANCE),
+                         box_budget=v.box_budget, samples=max(256, 64 * v.multistart),
+                         seed=config.simulation.seed)
     if res.witness is None:
         return ConditionResult(eq, Status.HOLDS, None, None,
                                f"{what}: this part of Ω is empty (proved)", name=_NAME33)
