@@ -45,6 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-sim", action="store_true", help="skip the closed-loop simulations")
     p.add_argument("--no-maps", action="store_true", help="skip the feasibility maps")
     p.add_argument("--no-audit", action="store_true", help="skip the audit of the proof")
+    p.add_argument("--no-report", action="store_true", help="write no HTML/PDF report")
     p.add_argument("--version", action="version", version=f"rnpid-verify {__version__}")
     return p
 
@@ -100,6 +101,28 @@ def _write_simulations(out_dir: Path, result) -> None:
                  json.dumps(jsonable(payload), indent=2, ensure_ascii=False, allow_nan=False))
 
 
+def _write_report(out_dir: Path, result, config_text: str, progress):
+    """report.html, report.pdf (when the backend is there) and the figure files."""
+    from .reports import ReportBundle, build_report
+
+    progress("report", 0.0, "figures, HTML and PDF")
+    bundle = ReportBundle(config=result.config, config_text=config_text,
+                          certificate=result.certificate, verification=result.verification,
+                          model=result.model, simulations=result.simulations,
+                          claims=result.claims, maps=result.maps, synthesis=result.synthesis,
+                          audit=result.audit, timings=result.timings)
+    files = build_report(bundle)
+    for name, data in files.figures.items():
+        atomic_write(out_dir / "figures" / name, data)
+    if result.config.report.html:
+        atomic_write(out_dir / "report.html", files.html)
+    if files.pdf is not None:
+        atomic_write(out_dir / "report.pdf", files.pdf)
+    progress("report", 1.0, "report written" + ("" if files.pdf is not None
+                                                 else f"; no PDF: {files.pdf_message}"))
+    return files
+
+
 def _printer(quiet: bool):
     def progress(stage: str, fraction: float, message: str) -> None:
         if not quiet:
@@ -131,6 +154,8 @@ def main(argv: list[str] | None = None) -> int:
         cert = result.certificate
         payload = json.dumps(cert.to_json(), indent=2, ensure_ascii=False, allow_nan=False)
         _write_simulations(out_dir, result)
+        progress = _printer(args.quiet)
+        report = _write_report(out_dir, result, text, progress) if not args.no_report else None
         atomic_write(out_dir / "certificate.json", payload + "\n")
     except ConfigError as exc:
         print(f"rnpid-verify: bad configuration: {exc}", file=sys.stderr)
@@ -143,11 +168,11 @@ def main(argv: list[str] | None = None) -> int:
         print("rnpid-verify: internal failure (exit 3); earlier outputs were left as they were",
               file=sys.stderr)
         return EXIT_INTERNAL
-    _summary(cert, out_dir)
+    _summary(cert, out_dir, report)
     return EXIT_CERTIFIED if cert.verdict == Verdict.CERTIFIED else EXIT_NOT_CERTIFIED
 
 
-def _summary(cert, out_dir: Path) -> None:
+def _summary(cert, out_dir: Path, report=None) -> None:
     fails = [c for c in cert.model_checks if c.status.value != "PASS"]
     print(f"verdict: {cert.verdict.value}")
     print(f"model checks: {len(cert.model_checks) - len(fails)} pass, {len(fails)} not")
@@ -161,6 +186,13 @@ def _summary(cert, out_dir: Path) -> None:
     print(f"written: {out_dir / 'certificate.json'}")
     if (out_dir / "simulations").exists():
         print(f"written: {out_dir / 'simulations'}/ (CSV, NPZ, summary.json)")
+    if report is not None:
+        if (out_dir / "report.html").exists():
+            print(f"written: {out_dir / 'report.html'}")
+        if report.pdf is not None:
+            print(f"written: {out_dir / 'report.pdf'}")
+        else:
+            print(f"no PDF: {report.pdf_message}")
 
 
 if __name__ == "__main__":

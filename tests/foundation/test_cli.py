@@ -53,7 +53,8 @@ def test_paper_case_writes_certificate_and_bad_input_keeps_it(tmp_path, capsys):
     out = tmp_path / "out"
     cfg = tmp_path / "case.toml"
     shutil.copy(EXAMPLES / "paper_case1.toml", cfg)
-    code = main([str(cfg), "--out", str(out), "--quiet", "--no-sim", "--no-maps", "--no-audit"])
+    code = main([str(cfg), "--out", str(out), "--quiet", "--no-sim", "--no-maps", "--no-audit",
+                 "--no-report"])
     assert code in (0, 1)
     cert_path = out / "certificate.json"
     cert = json.loads(cert_path.read_text())

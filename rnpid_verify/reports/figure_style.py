@@ -1,0 +1,122 @@
+"""How report figures look and how they become bytes: line styles that survive grey print,
+the categorical palettes, and SVG/PNG encoding without pyplot's global state.
+
+Figures are :class:`matplotlib.figure.Figure` objects made here, never through ``pyplot``,
+so nothing is registered with a GUI backend, nothing needs ``plt.close`` and nothing is
+shown; PNG output goes through the Agg canvas.
+"""
+
+from __future__ import annotations
+
+import base64
+import io
+import re
+from contextlib import contextmanager
+from dataclasses import dataclass
+
+import matplotlib
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.backends.backend_svg import FigureCanvasSVG
+from matplotlib.figure import Figure
+
+__all__ = ["LineStyle", "scheme_style", "new_figure", "svg_bytes", "png_bytes", "data_uri",
+           "report_rc", "svg_size_px", "GREY_SAFE", "STATUS_COLOURS", "STATUS_HATCHES", "PNG_DPI"]
+
+PNG_DPI = 150   # print quality for the PNG copies (A4 at ~7 in width is ~1000 px)
+
+# Okabe-Ito colours, ordered so that neighbours also differ in lightness in grey print.
+GREY_SAFE = ("#000000", "#E69F00", "#0072B2", "#009E73", "#CC79A7", "#D55E00", "#56B4E9",
+             "#F0E442")
+
+# HOLDS light, FAILS dark, INCONCLUSIVE mid grey: lightness alone tells them apart; the
+# hatches make it certain.
+STATUS_COLOURS = {"HOLDS": "#F2F2F2", "FAILS": "#404040", "INCONCLUSIVE": "#A6A6A6"}
+STATUS_HATCHES = {"HOLDS": "", "FAILS": "", "INCONCLUSIVE": "///"}
+
+
+@dataclass(frozen=True)
+class LineStyle:
+    color: str
+    linestyle: str | tuple
+    marker: str
+    linewidth: float = 1.4
+
+    def kwargs(self, n_points: int) -> dict:
+        """Line keywords with a marker every ~1/12 of the points (tells lines apart in grey)."""
+        return {"color": self.color, "linestyle": self.linestyle, "marker": self.marker,
+                "markevery": max(1, n_points // 12), "markersize": 4.5,
+                "linewidth": self.linewidth, "markerfacecolor": "white"
+                if self.marker in "os^Dv" else self.color}
+
+
+# Sch.-A solid, Sch.-B dotted, as in the paper ("solid" and "dot" curves of Figs. 4-9).
+_SCHEME_STYLES = {
+    "rnpid_simplified": LineStyle("#000000", "-", "", 1.6),
+    "rnpid": LineStyle("#0072B2", "-", "o"),
+    "rnpid_gravity": LineStyle("#0072B2", (0, (8, 2)), "s"),
+    "npid_unbounded": LineStyle("#D55E00", ":", "", 2.0),
+    "npid_back_calculation": LineStyle("#009E73", "--", "^"),
+    "npid_conditional_integration": LineStyle("#CC79A7", "-.", "D"),
+    "open_loop": LineStyle("#999999", (0, (1, 3)), "x"),
+}
+_FALLBACK = (LineStyle("#56B4E9", (0, (5, 1, 1, 1)), "v"), LineStyle("#E69F00", "--", "*"))
+
+
+def scheme_style(scheme: str, index: int = 0) -> LineStyle:
+    """The line style of a controller scheme (a fallback cycle for unknown names)."""
+    return _SCHEME_STYLES.get(scheme, _FALLBACK[index % len(_FALLBACK)])
+
+
+_RC = {
+    "font.size": 9.0, "axes.titlesize": 9.5, "axes.labelsize": 9.0, "legend.fontsize": 8.0,
+    "xtick.labelsize": 8.0, "ytick.labelsize": 8.0, "axes.grid": True, "grid.alpha": 0.35,
+    "grid.linewidth": 0.5, "svg.fonttype": "path", "svg.hashsalt": "rnpid-verify",
+    "axes.prop_cycle": matplotlib.cycler(color=list(GREY_SAFE)),
+    "font.family": "DejaVu Sans", "mathtext.fontset": "dejavusans",
+}
+
+
+@contextmanager
+def report_rc():
+    """The report's Matplotlib settings, for the duration of a block."""
+    with matplotlib.rc_context(_RC):
+        yield
+
+
+def new_figure(width: float, height: float) -> Figure:
+    """A Figure (inches) with a constrained layout, not registered with pyplot."""
+    return Figure(figsize=(width, height), layout="constrained")
+
+
+# "tight" grows or crops the canvas to what is drawn, so no label or outside legend is cut
+# off whatever the layout engine did with fixed-aspect axes.
+_SAVE = {"bbox_inches": "tight", "pad_inches": 0.06}
+
+
+def svg_bytes(fig: Figure) -> bytes:
+    buf = io.BytesIO()
+    FigureCanvasSVG(fig)
+    fig.savefig(buf, format="svg", metadata={"Date": None, "Creator": None}, **_SAVE)
+    return buf.getvalue()
+
+
+def png_bytes(fig: Figure, dpi: int = PNG_DPI) -> bytes:
+    buf = io.BytesIO()
+    FigureCanvasAgg(fig)
+    fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None}, **_SAVE)
+    return buf.getvalue()
+
+
+_SVG_SIZE = re.compile(rb'<svg[^>]*?\swidth="([\d.]+)pt"\s+height="([\d.]+)pt"')
+
+
+def svg_size_px(svg: bytes) -> tuple[int, int]:
+    """(width, height) in CSS px of a Matplotlib SVG (its size is given in pt)."""
+    m = _SVG_SIZE.search(svg[:2000])
+    if not m:
+        return 0, 0
+    return round(float(m.group(1)) * 4 / 3), round(float(m.group(2)) * 4 / 3)
+
+
+def data_uri(data: bytes, mime: str) -> str:
+    return f"data:{mime};base64," + base64.b64encode(data).decode("ascii")

@@ -1,0 +1,107 @@
+"""The plotting functions: they take an Axes or return a Figure, label axes with units, draw
+legends, never go through pyplot, and keep what matters when they thin a series."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from matplotlib.figure import Figure
+
+from rnpid_verify.reports.figure_style import report_rc, svg_bytes, svg_size_px
+from rnpid_verify.reports.map_figures import map_figures, overall_categories
+from rnpid_verify.reports.simulation_figures import (
+    envelope,
+    group_simulations,
+    plot_applied_torque,
+    simulation_figure,
+)
+from rnpid_verify.reports.workspace_figure import WitnessGroup, WorkspaceData, workspace_figure
+
+from .builders import synthetic_map_2d, synthetic_map_slice, synthetic_simulation
+
+
+def _labels(fig: Figure) -> list[tuple[str, str]]:
+    return [(ax.get_xlabel(), ax.get_ylabel()) for ax in fig.axes if ax.get_label() !=
+            "<colorbar>"]
+
+
+def _no_pyplot_figures():
+    import matplotlib.pyplot as plt
+
+    return plt.get_fignums() == []
+
+
+def test_simulation_figure_has_units_legend_and_limits():
+    runs = [synthetic_simulation("rnpid_simplified"), synthetic_simulation("npid_unbounded")]
+    (group,) = group_simulations(runs)
+    assert group.paper_figure == "Figs. 4–5"
+    with report_rc():
+        fig = simulation_figure(group, [85.0, 85.0], [1.2, 0.9], [15.0, 15.0])
+        svg = svg_bytes(fig)
+    labels = _labels(fig)
+    assert ("t [s]", "τ₁ applied [N·m]") in labels
+    assert all("[" in x and "[" in y for x, y in labels)
+    assert fig.legends and "Sch.-A" in " ".join(t.get_text() for t in fig.legends[0].texts)
+    torque = fig.axes[0]
+    assert {85.0, -85.0} <= {float(line.get_ydata()[0]) for line in torque.lines
+                             if len(set(line.get_ydata())) == 1}
+    assert svg.startswith(b"<?xml") and min(svg_size_px(svg)) > 100
+    assert _no_pyplot_figures()
+
+
+def test_sch_a_solid_and_sch_b_dotted_as_in_the_paper():
+    fig = Figure()
+    ax = fig.add_subplot()
+    plot_applied_torque(ax, [synthetic_simulation("rnpid_simplified"),
+                             synthetic_simulation("npid_unbounded")], 0, 85.0)
+    styles = [line.get_linestyle() for line in ax.lines[:2]]
+    assert styles == ["-", ":"]
+
+
+def test_envelope_keeps_peaks():
+    t = np.linspace(0, 1, 100_001)
+    y = np.sin(40 * t)
+    y[54_321] = 7.0
+    tt, yy = envelope(t, y, 900)
+    assert tt.size <= 905
+    assert yy.max() == 7.0 and np.isclose(yy.min(), y.min())
+    assert tt[0] == 0 and tt[-1] == 1
+
+
+@pytest.mark.parametrize("maker, n_figs", [(synthetic_map_2d, 3), (synthetic_map_slice, 1)])
+def test_map_figures(maker, n_figs):
+    mp = maker()
+    with report_rc():
+        made = map_figures(mp)
+        for _, _, fig in made:
+            svg_bytes(fig)
+    assert len(made) == n_figs
+    fig = made[0][2]
+    assert any("[" in x for x, _ in _labels(fig))
+    assert _no_pyplot_figures()
+
+
+def test_overall_map_categories():
+    mp = synthetic_map_2d()
+    cat, names = overall_categories(mp)
+    assert names[0] == "certified" and names[-1] == "inconclusive"
+    assert {"fails (28)", "fails (33)"} <= set(names)
+    assert (cat == 0).sum() == int(np.asarray(mp.certified).sum())
+
+
+@pytest.mark.parametrize("n", [1, 2, 3])
+def test_workspace_figure_any_dimension(n):
+    lower, upper = -np.ones(n), np.ones(n)
+    det = (lambda *q: np.asarray(q[0]) - 0.3) if n else None
+    data = WorkspaceData(lower, upper, q_e=np.full(n, 0.5), q0=np.zeros(n),
+                         other_equilibria=(), witnesses=(WitnessGroup("W1", (0.9,) * n,
+                                                                      ("p",)),),
+                         condition_witnesses=(("(33)", (-0.5,) * n),), det_Jhat=det,
+                         det_J=det, constraints=(lambda *q: np.asarray(q[0]) + 0.8,),
+                         feasible=lambda Z: np.asarray(Z)[:, 0] >= -0.8)
+    with report_rc():
+        fig = workspace_figure(data)
+        svg_bytes(fig)
+    assert len(fig.axes) == {1: 1, 2: 1, 3: 3}[n]
+    assert all(x.endswith("[rad]") for x, _ in _labels(fig))
+    assert _no_pyplot_figures()
