@@ -94,6 +94,8 @@ class Certificate:
     constants: dict[str, ConstantBound] = field(default_factory=dict)
     conditions: list[ConditionResult] = field(default_factory=list)
     provenance: dict[str, Any] = field(default_factory=dict)
+    audit: dict[str, Any] | None = None
+    verdict_reason: str = ""
     extras: dict[str, Any] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:

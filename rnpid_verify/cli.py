@@ -175,6 +175,8 @@ def main(argv: list[str] | None = None) -> int:
 def _summary(cert, out_dir: Path, report=None) -> None:
     fails = [c for c in cert.model_checks if c.status.value != "PASS"]
     print(f"verdict: {cert.verdict.value}")
+    if cert.verdict_reason:
+        print(f"  {cert.verdict_reason}")
     print(f"model checks: {len(cert.model_checks) - len(fails)} pass, {len(fails)} not")
     for c in fails:
         print(f"  {c.status.value}: {c.name} {c.equation}")
@@ -183,6 +185,11 @@ def _summary(cert, out_dir: Path, report=None) -> None:
     for c in cert.conditions:
         margin = "n/a" if c.margin is None else f"{c.margin:.4g} {c.unit}".strip()
         print(f"  {c.equation:>6} {c.status.value:<12} margin {margin}")
+    if cert.audit is not None:
+        a = cert.audit
+        gaps = sum(f["status"] == "GAP" for f in a["findings"])
+        print(f"audit of the proof: {gaps} gap(s), {len(a['counterexamples'])} "
+              f"counterexample(s) to V̇ ≤ 0 or V > 0")
     print(f"written: {out_dir / 'certificate.json'}")
     if (out_dir / "simulations").exists():
         print(f"written: {out_dir / 'simulations'}/ (CSV, NPZ, summary.json)")

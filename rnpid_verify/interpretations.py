@@ -53,9 +53,11 @@ def interpretations(config: Config) -> list[Interpretation]:
             + ("every diagonal value the shaping allows, independent of q" if v.T_s_set ==
                "decoupled" else "T_s(x̃(q)) at the same q"),
             "(K_p + Ĵ⁻ᵀK_vĴ⁻¹ − μ̄I)T_s is not symmetric, so '>' is read for its symmetric part. "
-            "A zero entry of T_s (saturated axis) makes (37) singular; PD is required on the "
-            "axes where T_s is non-zero.", alternative="coupled" if v.T_s_set == "decoupled"
-            else "decoupled", config_key="verify.T_s_set"),
+            "A zero entry of T_s (a saturated axis) makes the symmetric part of (37) singular, "
+            "or indefinite when the axes are coupled, so (37) cannot be positive definite "
+            "there; (33) is required on the axes where T_s is non-zero.",
+            alternative="coupled" if v.T_s_set == "decoupled" else "decoupled",
+            config_key="verify.T_s_set"),
         Interpretation(
             "Actuator margin (52)/(53)", "τ̄_i − Σ_j |(Ĵᵀ(q_e)K_I)_ij| π_j ≥ δ_i"
             if v.actuator_margin_form == "worst_case" else "τ̄ − Ĵᵀ(q_e)K_I π ≥ δ as printed",
@@ -74,6 +76,17 @@ def interpretations(config: Config) -> list[Interpretation]:
             "Remark 3 gives no conditions for (46) ('a similar result can be derived'); the "
             "certificate applies Theorem 1's conditions, which the paper proves for (20)/(21) "
             "only."),
+        Interpretation(
+            "V_0 of (36) in the audit", "the straight joint-space path integral from q_e",
+            "V_0 is printed as line integrals in x̃ whose integrands are not gradient fields in "
+            "general (the audit measures by how much), so V_0 is not a function of the state; "
+            "the audit evaluates V along the segment from q_e and also the proof's own "
+            "derivative, and labels both."),
+        Interpretation(
+            "Audit and verdict", "a CERTIFIED design whose proof the audit refutes at a "
+            "re-checked state (V̇ > 0 or V ≤ 0) becomes INCONCLUSIVE",
+            "The conditions are then no longer evidence of stability; structural gaps of the "
+            "proof without such a state are reported and leave the verdict alone."),
         Interpretation(
             "Sch.-A and Sch.-B of Section 4", "Sch.-A is the configured RN-PID law ((46) in "
             "the paper's cases); Sch.-B is the same law with ε_I = ∞ (s_I(w) = ρ_I w)",

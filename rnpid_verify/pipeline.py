@@ -12,14 +12,14 @@ from dataclasses import dataclass, field
 from importlib import metadata
 
 from . import __version__
-from .certificate import Certificate
+from .certificate import Certificate, Verdict
 from .config import Config
 from .derivations.checks import model_checks
 from .derivations.model import ArmModel, build_model
 from .interpretations import interpretations
 from .verify.certify import Verification, verify
 
-__all__ = ["RunResult", "run", "versions", "Progress", "Stages"]
+__all__ = ["RunResult", "run", "versions", "Progress", "Stages", "verdict_after_audit"]
 
 Progress = Callable[[str, float, str], None]
 
@@ -75,6 +75,35 @@ def _simulations(model: ArmModel, config: Config, progress: Progress):
     return results, claims
 
 
+def _audit(config: Config, model: ArmModel, ver: Verification, progress: Progress):
+    from .verify.audit import audit
+
+    if ver.equilibrium is None or not ver.constants.get("mu_bar") or \
+            ver.constants["mu_bar"].upper is None:
+        progress("audit", 1.0, "skipped: no equilibrium or constants to audit against")
+        return None
+    progress("audit", 0.0, "checking the steps of the proof and searching for counterexamples")
+    result = audit(config, model, ver, seed=config.simulation.seed)
+    progress("audit", 1.0, f"{len(result.findings)} findings, "
+                           f"{len(result.counterexamples)} counterexamples")
+    return result
+
+
+def verdict_after_audit(verdict: Verdict, audit_result) -> tuple[Verdict, str]:
+    """The verdict policy for the audit: a CERTIFIED design whose proof the audit refutes
+    at a re-checked state (V̇ > 0 or V ≤ 0 where the proof says otherwise) is INCONCLUSIVE,
+    since the conditions no longer establish stability; structural gaps without such a
+    state are reported but leave the verdict as the conditions decide it."""
+    if verdict is Verdict.CERTIFIED and audit_result is not None \
+            and audit_result.conclusion_refuted:
+        return Verdict.INCONCLUSIVE, (
+            "Every condition of Theorem 1 holds, but the audit of its proof found "
+            f"{len(audit_result.counterexamples)} re-checked state(s) where the Lyapunov "
+            "argument fails for this design (see 'audit'), so the certificate does not "
+            "establish stability.")
+    return verdict, ""
+
+
 def run(config: Config, config_sha256: str, progress: Progress = _quiet,
         stages: Stages = Stages()) -> RunResult:
     timings: dict[str, float] = {}
@@ -96,9 +125,18 @@ def run(config: Config, config_sha256: str, progress: Progress = _quiet,
         sims, claims = _simulations(model, config, progress)
         timings["simulate"] = time.perf_counter() - t0
 
+    audit_result = None
+    if stages.audit:
+        t0 = time.perf_counter()
+        audit_result = _audit(config, model, ver, progress)
+        timings["audit"] = time.perf_counter() - t0
+    verdict, reason = verdict_after_audit(ver.verdict, audit_result)
+
     v = config.verify
     certificate = Certificate(
-        verdict=ver.verdict, config_sha256=config_sha256, versions=versions(),
+        verdict=verdict, verdict_reason=reason, config_sha256=config_sha256,
+        versions=versions(),
+        audit=None if audit_result is None else audit_result.to_json(),
         interpretation=interpretations(config), model_checks=checks,
         assumptions=ver.assumptions, constants=ver.constants, conditions=ver.conditions,
         provenance={"config_name": config.name,
@@ -114,4 +152,4 @@ def run(config: Config, config_sha256: str, progress: Progress = _quiet,
         certificate = dataclasses.replace(certificate, extras=certificate.extras | {
             "paper_claims": [dataclasses.asdict(c) for c in claims]})
     return RunResult(config=config, model=model, certificate=certificate, verification=ver,
-                     simulations=sims, claims=claims, timings=timings)
+                     simulations=sims, claims=claims, audit=audit_result, timings=timings)

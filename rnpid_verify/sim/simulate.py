@@ -21,7 +21,7 @@ from .integrators import RawTrajectory, integrate_continuous, integrate_sampled
 from .metrics import compute_metrics
 from .result import SimResult
 from .signals import generate_inputs, switching_times
-from .tolerances import ROSENBROCK_SUBSTEPS, TIME_GRID_TOL
+from .tolerances import ROSENBROCK_SUBSTEPS, SAMPLED_RETRY_SUBSTEPS, TIME_GRID_TOL
 
 __all__ = ["SimOptions", "simulate", "output_grid", "SCENARIOS"]
 
@@ -98,9 +98,7 @@ def simulate(model: ArmModel, config: Config, scheme: str, scenario: str = "nomi
         inputs = generate_inputs(config, grid[:-1], seed, disturbance=switches.disturbance,
                                  noise=switches.noise)
         U = inputs.stacked()
-        raw = integrate_sampled(loop, xi0, grid, U, rtol, atol,
-                                method=options.sampled_method, substeps=options.substeps,
-                                jit=options.jit)
+        raw = _integrate_sampled_robustly(loop, xi0, grid, U, rtol, atol, options)
         picks = _pick(grid, t_out)
         U_full = np.hstack([U, U[:, -1:]])            # the last point shows the last input
     else:
@@ -109,6 +107,28 @@ def simulate(model: ArmModel, config: Config, scheme: str, scenario: str = "nomi
         U_full = np.zeros((loop.nu, t_out.size))
     return _result(model, config, loop, raw, grid, picks, U_full, scheme, scenario, seed,
                    switches, t_final)
+
+
+def _integrate_sampled_robustly(loop, xi0, grid, U, rtol, atol, options: SimOptions
+                                ) -> RawTrajectory:
+    """The fixed-step Rodas4 run, and when it fails (a fixed step can be too long for a stiff
+    friction transient), the same run with SAMPLED_RETRY_SUBSTEPS times the steps, then the
+    error-controlled CVODES restarted per hold interval. Every attempt is recorded in the
+    statistics; the last one's status is the run's."""
+    attempts = [(options.sampled_method, options.substeps)]
+    if options.sampled_method == "rodas4":
+        attempts += [("rodas4", options.substeps * SAMPLED_RETRY_SUBSTEPS), ("cvodes", 1)]
+    tried = []
+    for method, substeps in attempts:
+        raw = integrate_sampled(loop, xi0, grid, U, rtol, atol, method=method,
+                                substeps=substeps, jit=options.jit)
+        tried.append(f"{method} ({substeps} step(s) per sample): {raw.status.name}")
+        if raw.status.success:
+            break
+    stats = dict(raw.stats)
+    stats["attempts"] = tried
+    message = raw.message if len(tried) == 1 else f"{raw.message} (after {'; '.join(tried)})"
+    return RawTrajectory(raw.xi, raw.status, message, stats)
 
 
 def _has_sampled_inputs(config: Config, switches: PlantSwitches) -> bool:

@@ -66,3 +66,8 @@ CLAIM_OVERSHOOT_MARGIN = 1.0
 # "Tends to instability": the error envelope of the last quarter of the run is at least this
 # fraction of the envelope of the quarter before (it does not decay), with the run unsettled.
 CLAIM_GROWTH_RATIO = 0.9
+
+# When a fixed-step Rodas4 run fails, it is repeated with this many times more steps per
+# hold interval before falling back to CVODES (a factor 4 resolved the stiff LuGre transient
+# of a light arm that one step per millisecond did not).
+SAMPLED_RETRY_SUBSTEPS = 4
