@@ -18,6 +18,7 @@ from .bundle import ReportBundle
 from .context import (
     SECTIONS,
     assumption_rows,
+    audit_view,
     claims_rows,
     conditions_rows,
     constants_rows,
@@ -208,7 +209,7 @@ def build_report(bundle: ReportBundle, *, pdf: bool | None = None) -> ReportFile
         "maps": maps, "sim_groups": sims,
         "metrics": metrics_rows(bundle.simulations, scheme_label),
         "claims": claims_rows(bundle.claims),
-        "synthesis": generic_view(bundle.synthesis), "audit": generic_view(bundle.audit),
+        "synthesis": generic_view(bundle.synthesis), "audit": audit_view(bundle.audit),
         "provenance": provenance_view(bundle, timings["figures"]),
     }
     t1 = time.perf_counter()

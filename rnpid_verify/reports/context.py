@@ -50,9 +50,9 @@ def _value(status: Any) -> str:
 
 def status_class(status: Any) -> str:
     s = _value(status)
-    if s in ("HOLDS", "PASS", "CERTIFIED", "reproduced", "SUCCESS"):
+    if s in ("HOLDS", "PASS", "CERTIFIED", "reproduced", "SUCCESS", "OK"):
         return "st-ok"
-    if s in ("FAILS", "FAIL", "VIOLATED", "not reproduced"):
+    if s in ("FAILS", "FAIL", "VIOLATED", "not reproduced", "GAP", "COUNTEREXAMPLE"):
         return "st-bad"
     return "st-unknown"
 
@@ -128,6 +128,12 @@ def verdict_view(certificate, config) -> dict[str, Any]:
             "are sufficient, not necessary. The loop may still converge (see the "
             "simulations); it is just not proved to by this theorem.",
         ]
+    elif certificate.verdict_reason:
+        headline = f"NOT CERTIFIED (INCONCLUSIVE): {certificate.verdict_reason}"
+        means = ["No stability guarantee is established: the theorem's conditions hold, but its "
+                 "proof fails for this design at the states listed in Section 7."]
+        not_means = ["It does not mean that the loop is unstable; the simulations show how it "
+                     "behaves."]
     else:
         what = _listing(open_) if open_ else "some conditions"
         headline = ("NOT CERTIFIED (INCONCLUSIVE): Theorem 1 neither covers nor excludes this "
@@ -142,6 +148,13 @@ def verdict_view(certificate, config) -> dict[str, Any]:
             "It does not mean that the loop is unstable, nor that the theorem is violated: "
             "the conditions of Theorem 1 are sufficient, not necessary.",
         ]
+    audit = certificate.audit
+    if audit is not None and v == "CERTIFIED":
+        gaps = sum(f["status"] == "GAP" for f in audit["findings"])
+        if gaps:
+            not_means.append(
+                f"The audit of the proof (Section 7) found {gaps} step(s) that do not follow as "
+                "printed, but no state of this design where V̇ > 0 or V ≤ 0.")
     if law_note:
         not_means.append(law_note)
     return {"value": v, "css": status_class(v), "mark": status_mark(v), "headline": headline,
@@ -404,6 +417,36 @@ def _column_widths(cols: list[str], rows: list[list[str]]) -> list[int]:
     raw = [max(7.0, 100.0 * r / sum(roots)) for r in roots]
     total = sum(raw)
     return [int(round(100.0 * w / total)) for w in raw]
+
+
+def audit_view(audit: Any) -> dict[str, Any] | None:
+    """The proof audit: a summary in words, the findings per proof step, and the re-checked
+    counterexamples (states where V̇ > 0 or V ≤ 0) and bound violations."""
+    if audit is None:
+        return None
+    findings = list(audit.findings)
+    gaps = [f for f in findings if _value(f.status) == "GAP"]
+    if audit.counterexamples:
+        summary = (f"The audit found {len(audit.counterexamples)} re-checked state(s) where "
+                   f"the Lyapunov argument fails (V̇ > 0 or V ≤ 0): the proof of Theorem 1 "
+                   f"does not hold for this design.")
+    elif gaps:
+        summary = (f"The audit found {len(gaps)} step(s) of the proof that do not follow as "
+                   f"printed (GAP below), but no state where V̇ > 0 or V ≤ 0 for this design.")
+    else:
+        summary = "Every audited step of the proof checks out for this design."
+    rows = [{"step": f.step, "name": f.name, "status": _status(f.status),
+             "method": _value(f.method), "detail": _short(f.detail)} for f in findings]
+
+    def cex_rows(items):
+        return [{"kind": c.kind, "step": c.step, "value": f"{c.value:.6g}",
+                 "state": ", ".join(f"{k} = {_plain(v, 120)}" for k, v in c.state.items()),
+                 "recheck": _short(c.recheck), "detail": _short(c.detail)} for c in items]
+
+    return {"summary": summary, "findings": rows,
+            "counterexamples": cex_rows(audit.counterexamples),
+            "bound_violations": cex_rows(audit.bound_violations),
+            "settings": [(k, _plain(v, 300)) for k, v in audit.settings.items()]}
 
 
 def generic_view(obj: Any) -> dict[str, Any] | None:

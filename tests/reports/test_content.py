@@ -141,17 +141,25 @@ class _Audit:
     notes: list
 
 
-def test_synthesis_and_audit_are_shown_generically(bare_bundle):
-    audit = _Audit(False, (_Finding("step (40)", Status.FAILS, "<b>x</b> fails"),
-                           _Finding("step (41)", Status.HOLDS, "fine")), [])
+def test_synthesis_is_shown_generically_and_the_audit_as_findings(bare_bundle):
+    from rnpid_verify.verify.audit import AuditFinding, AuditResult, AuditStatus, Counterexample
+
+    findings = (AuditFinding("K_v term is a gradient", "(36)", AuditStatus.GAP, "sampled",
+                             "<b>x</b> is not symmetric"),
+                AuditFinding("(41) with the square", "(41)", AuditStatus.OK, "sampled", "fine"))
+    cex = Counterexample(kind="Vdot > 0", step="(43)", lyapunov="path integral",
+                         state={"q": [0.2, 0.1], "qd": [-17.0, 10.5]}, value=2.5e6,
+                         float_value=2.5e6, recheck="mpmath, 50 digits", detail="")
+    audit = AuditResult(findings, False, (cex,), ())
     files = build_report(dataclasses.replace(bare_bundle, audit=audit,
                                              synthesis={"K_p": np.array([3.0, 4.0]),
                                                         "samples": np.zeros((50, 2))}),
                          pdf=False)
     text = _text(files.html)
-    assert "proof_holds" in text and "[3.0, 4.0]" in text and "array of shape (50, 2)" in text
-    assert "step (40)" in text and "FAILS" in text          # the findings as a table
-    assert "&lt;b&gt;x&lt;/b&gt; fails" in files.html and "<b>x</b>" not in files.html
+    assert "[3.0, 4.0]" in text and "array of shape (50, 2)" in text
+    assert "re-checked state(s) where the Lyapunov argument fails" in text
+    assert "K_v term is a gradient" in text and "GAP" in text and "2.5e+06" in text
+    assert "&lt;b&gt;x&lt;/b&gt; is not symmetric" in files.html and "<b>x</b>" not in files.html
     assert generic_rows(None) == []
 
 
