@@ -46,6 +46,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-maps", action="store_true", help="skip the feasibility maps")
     p.add_argument("--no-audit", action="store_true", help="skip the audit of the proof")
     p.add_argument("--no-report", action="store_true", help="write no HTML/PDF report")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run the map sweeps on this Dask distributed scheduler "
+                        "(default: the cores of this machine)")
     p.add_argument("--version", action="version", version=f"rnpid-verify {__version__}")
     return p
 
@@ -101,6 +104,25 @@ def _write_simulations(out_dir: Path, result) -> None:
                  json.dumps(jsonable(payload), indent=2, ensure_ascii=False, allow_nan=False))
 
 
+def _write_maps(out_dir: Path, result) -> None:
+    """Each map as NPZ and CSV, and a JSON summary of all of them."""
+    if not result.maps:
+        return
+    from .certificate import jsonable
+    from .verify.maps import map_summary, map_to_csv, map_to_npz
+
+    summaries = []
+    for k, mp in enumerate(result.maps):
+        stem = f"map{k + 1}"
+        atomic_write(out_dir / "maps" / f"{stem}.npz", map_to_npz(mp))
+        atomic_write(out_dir / "maps" / f"{stem}.csv", map_to_csv(mp))
+        summaries.append({"file": stem} | map_summary(mp))
+    if result.synthesis is not None:
+        summaries.append({"gain_synthesis": result.synthesis.summary()})
+    atomic_write(out_dir / "maps" / "summary.json",
+                 json.dumps(jsonable(summaries), indent=2, ensure_ascii=False, allow_nan=False))
+
+
 def _write_report(out_dir: Path, result, config_text: str, progress):
     """report.html, report.pdf (when the backend is there) and the figure files."""
     from .reports import ReportBundle, build_report
@@ -148,12 +170,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"rnpid-verify: bad configuration: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     out_dir = Path(args.out) if args.out else Path("rnpid-out") / config_path.stem
-    stages = Stages(simulate=not args.no_sim, maps=not args.no_maps, audit=not args.no_audit)
+    stages = Stages(simulate=not args.no_sim, maps=not args.no_maps, audit=not args.no_audit,
+                    scheduler=args.scheduler)
     try:
         result = run(config, config_sha256(text), progress=_printer(args.quiet), stages=stages)
         cert = result.certificate
         payload = json.dumps(cert.to_json(), indent=2, ensure_ascii=False, allow_nan=False)
         _write_simulations(out_dir, result)
+        _write_maps(out_dir, result)
         progress = _printer(args.quiet)
         report = _write_report(out_dir, result, text, progress) if not args.no_report else None
         atomic_write(out_dir / "certificate.json", payload + "\n")
@@ -168,11 +192,12 @@ def main(argv: list[str] | None = None) -> int:
         print("rnpid-verify: internal failure (exit 3); earlier outputs were left as they were",
               file=sys.stderr)
         return EXIT_INTERNAL
-    _summary(cert, out_dir, report)
+    _summary(result, out_dir, report)
     return EXIT_CERTIFIED if cert.verdict == Verdict.CERTIFIED else EXIT_NOT_CERTIFIED
 
 
-def _summary(cert, out_dir: Path, report=None) -> None:
+def _summary(result, out_dir: Path, report=None) -> None:
+    cert = result.certificate
     fails = [c for c in cert.model_checks if c.status.value != "PASS"]
     print(f"verdict: {cert.verdict.value}")
     if cert.verdict_reason:
@@ -191,8 +216,10 @@ def _summary(cert, out_dir: Path, report=None) -> None:
         print(f"audit of the proof: {gaps} gap(s), {len(a['counterexamples'])} "
               f"counterexample(s) to V̇ ≤ 0 or V > 0")
     print(f"written: {out_dir / 'certificate.json'}")
-    if (out_dir / "simulations").exists():
+    if result.simulations:
         print(f"written: {out_dir / 'simulations'}/ (CSV, NPZ, summary.json)")
+    if result.maps:
+        print(f"written: {out_dir / 'maps'}/ (NPZ, CSV, summary.json)")
     if report is not None:
         if (out_dir / "report.html").exists():
             print(f"written: {out_dir / 'report.html'}")

@@ -39,11 +39,13 @@ def versions() -> dict[str, str]:
 
 @dataclass(frozen=True)
 class Stages:
-    """Which optional stages run (the certificate always does)."""
+    """Which optional stages run (the certificate always does), and where sweeps run
+    (``scheduler``: the address of a Dask cluster; None: the cores of this machine)."""
 
     simulate: bool = True
     maps: bool = True
     audit: bool = True
+    scheduler: str | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -56,6 +58,7 @@ class RunResult:
     claims: list = field(default_factory=list)
     maps: list = field(default_factory=list)
     synthesis: object = None
+    tuning: object = None
     audit: object = None
     timings: dict[str, float] = field(default_factory=dict)
 
@@ -73,6 +76,33 @@ def _simulations(model: ArmModel, config: Config, progress: Progress):
     progress("simulate", 1.0, f"{len(results)} runs, {ok} succeeded")
     claims = paper_claims(results) if paper_case(config) else []
     return results, claims
+
+
+def _maps(config: Config, model: ArmModel, ver: Verification, stages: Stages,
+          progress: Progress):
+    """The default feasibility maps, the SDP gain synthesis (re-verified rigorously) and the
+    ε_I tuning assistant of Section 2.3."""
+    from .scaleout import Executor
+    from .verify.maps import MapContext, default_maps
+    from .verify.synthesis import synthesize_gains
+    from .verify.tuning import tune_eps_I
+
+    context = MapContext.from_verification(config, model, ver)
+    if not context.ready:
+        progress("maps", 1.0, "skipped: Assumption 1 does not hold, so no constants to map")
+        return [], None, None
+    executor = (Executor.from_address(stages.scheduler) if stages.scheduler
+                else Executor.local())
+    maps = default_maps(context, executor=executor, resolution=config.maps.resolution,
+                        progress=lambda f, m: progress("maps", 0.8 * f, m))
+    progress("maps", 0.8, "gain synthesis (cvxpy SDP) and its rigorous re-verification")
+    synthesis = synthesize_gains(context)
+    progress("maps", 0.95, f"synthesis: {synthesis.status.value}"
+                           + (f", re-verified {synthesis.verdict.value}"
+                              if synthesis.verdict is not None else ""))
+    tuning = tune_eps_I(context)
+    progress("maps", 1.0, f"{len(maps)} maps; ε_I tuning: {tuning.status.value}")
+    return maps, synthesis, tuning
 
 
 def _audit(config: Config, model: ArmModel, ver: Verification, progress: Progress):
@@ -125,6 +155,12 @@ def run(config: Config, config_sha256: str, progress: Progress = _quiet,
         sims, claims = _simulations(model, config, progress)
         timings["simulate"] = time.perf_counter() - t0
 
+    maps, synthesis, tuning = [], None, None
+    if stages.maps and config.maps.enabled:
+        t0 = time.perf_counter()
+        maps, synthesis, tuning = _maps(config, model, ver, stages, progress)
+        timings["maps"] = time.perf_counter() - t0
+
     audit_result = None
     if stages.audit:
         t0 = time.perf_counter()
@@ -151,5 +187,17 @@ def run(config: Config, config_sha256: str, progress: Progress = _quiet,
     if claims:
         certificate = dataclasses.replace(certificate, extras=certificate.extras | {
             "paper_claims": [dataclasses.asdict(c) for c in claims]})
+    extras = {}
+    if synthesis is not None:
+        extras["gain_synthesis"] = synthesis.summary()
+    if tuning is not None:
+        extras["eps_I_tuning"] = tuning.summary() if hasattr(tuning, "summary") else \
+            dataclasses.asdict(tuning)
+    if extras:
+        from .certificate import jsonable
+
+        certificate = dataclasses.replace(certificate,
+                                          extras=certificate.extras | jsonable(extras))
     return RunResult(config=config, model=model, certificate=certificate, verification=ver,
-                     simulations=sims, claims=claims, audit=audit_result, timings=timings)
+                     simulations=sims, claims=claims, maps=maps, synthesis=synthesis,
+                     tuning=tuning, audit=audit_result, timings=timings)

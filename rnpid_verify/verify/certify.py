@@ -78,7 +78,7 @@ def initial_configuration(config: Config, model: ArmModel):
     return sols[0]
 
 
-def _model_properties(model_checks: list[ModelCheck], lam_min: ConstantBound, C_source: str
+def model_properties(model_checks: list[ModelCheck], lam_min: ConstantBound, C_source: str
                       ) -> AssumptionResult:
     """(6) and (7) for the matrices the proof uses."""
     label = "Christoffel C" if C_source == "christoffel" else "printed C"
@@ -146,7 +146,7 @@ def verify(config: Config, model: ArmModel, model_checks: list[ModelCheck],
 
     constants = engine.all(constant_progress)
     seconds["constants"] = time.perf_counter() - t
-    assumptions.append(_model_properties(model_checks, constants["lambda_min_M"],
+    assumptions.append(model_properties(model_checks, constants["lambda_min_M"],
                                          config.arm.C_source))
     t = time.perf_counter()
     say(0.85, "conditions (28), (48), (33), (34), (52)/(53)")

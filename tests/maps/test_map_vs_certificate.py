@@ -1,0 +1,131 @@
+"""A (K_p, K_v) map agrees point by point with full certificate runs (``verify`` on the
+modified configuration): wherever the map decides a condition, the certificate decides it
+the same way; margins of the closed-form conditions are the certificate's; the map's (33)
+margin, a rigorous lower bound, never exceeds the value the certificate attains."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+from rnpid_verify.certificate import Status, Verdict
+from rnpid_verify.verify.certify import verify
+from rnpid_verify.verify.conditions import condition_33
+from rnpid_verify.verify.maps import MapAxis, MapSpec, feasibility_map
+
+CLOSED_FORM = ("(28)", "(52)", "(34): K_v − αηI > 0", "(34)")
+
+
+def _spec(cfg):
+    return MapSpec("K_p, K_v", MapAxis.log("K_p", *cfg.maps.K_p_range, 24),
+                   MapAxis.log("K_v", *cfg.maps.K_v_range, 24))
+
+
+@pytest.fixture(scope="module")
+def kpkv_map(certified_context):
+    """With branch-and-bound refinement of (33) (the default budget)."""
+    return feasibility_map(certified_context, _spec(certified_context.config))
+
+
+@pytest.fixture(scope="module")
+def kpkv_map_cheap(certified_context):
+    """Cheap tests only."""
+    return feasibility_map(certified_context, _spec(certified_context.config), exact_budget=0)
+
+
+def _boundary_points(res, label, k=2):
+    st = res.statuses[label]
+    out = []
+    for iy in range(st.shape[0]):
+        ch = np.where(st[iy, 1:] != st[iy, :-1])[0]
+        if len(ch):
+            out += [(iy, int(ch[0])), (iy, int(ch[0]) + 1)]
+        if len(out) >= 2 * k:
+            break
+    return out
+
+
+def _attained_33(detail: str) -> float:
+    return float(re.search(r"attained (-?[0-9.eE+-]+) at", detail).group(1))
+
+
+@pytest.mark.slow
+def test_map_agrees_with_full_certificates(certified_context, kpkv_map):
+    ctx, res = certified_context, kpkv_map
+    rng = np.random.default_rng(11)
+    ny, nx = res.certified.shape
+    points = [(int(i), int(j)) for i, j in zip(rng.integers(0, ny, 4), rng.integers(0, nx, 4))]
+    points += _boundary_points(res, "(33)") + _boundary_points(res, "(34)")
+    decided = 0
+    for iy, ix in points:
+        cfg = ctx.config_at(K_p=float(res.x[ix]), K_v=float(res.y[iy]))
+        v = verify(cfg, ctx.model, list(ctx.checks))
+        cert = {c.equation: c for c in v.conditions}
+        for lab, st in res.statuses.items():
+            if lab not in cert:
+                continue
+            s = st[iy, ix]
+            if s != Status.INCONCLUSIVE.value:
+                decided += 1
+                assert s == cert[lab].status.value, (lab, res.x[ix], res.y[iy], cert[lab].detail)
+            if lab in CLOSED_FORM and cert[lab].margin is not None:
+                assert res.margins[lab][iy, ix] == pytest.approx(cert[lab].margin, rel=1e-6,
+                                                                 abs=1e-9)
+        if res.certified[iy, ix]:
+            assert v.verdict is Verdict.CERTIFIED
+        if any(st[iy, ix] == "FAILS" for st in res.statuses.values()):
+            assert v.verdict is Verdict.VIOLATED
+        # the map's (33) margin is a lower bound of inf λ_min(Q): below what is attained
+        assert res.margins["(33)"][iy, ix] <= _attained_33(cert["(33)"].detail) * (1 + 1e-9) \
+            + 1e-9
+    assert decided >= 0.9 * len(points) * len(CLOSED_FORM)
+
+
+def test_33_lower_bound_is_below_the_attained_value(certified_context, kpkv_map_cheap):
+    """One point next to the (33) boundary (condition_33 alone, not a full certificate):
+    the map's status is the certificate's and its margin a lower bound."""
+    ctx, res = certified_context, kpkv_map_cheap
+    iy, ix = _boundary_points(res, "(33)", k=1)[1]
+    cfg = ctx.config_at(K_p=float(res.x[ix]), K_v=float(res.y[iy]))
+    r = condition_33(cfg, ctx.model, ctx.quantities, ctx.region, ctx.q_e,
+                     ctx.constants["mu_bar"])
+    s = res.statuses["(33)"][iy, ix]
+    assert s == "INCONCLUSIVE" or s == r.status.value
+    assert res.margins["(33)"][iy, ix] <= _attained_33(r.detail) + 1e-9
+
+
+VARIANTS = {
+    "diagonal": {"K_p": [100.0, 80.0], "K_v": [30.0, 20.0], "rho": [10.0, 8.0]},
+    "full": {"K_p": [[100.0, 10.0], [10.0, 80.0]], "K_v": [[30.0, 2.0], [2.0, 20.0]],
+             "rho": 10.0},
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("variant", sorted(VARIANTS))
+def test_diagonal_and_full_gains_agree_with_full_certificates(variant):
+    """Non-scalar gains and per-axis ρ: (34) per axis or by the sufficient/necessary pair,
+    (33) by the Weyl split with branch-and-bound refinement."""
+    import copy
+
+    from rnpid_verify.config import parse_config
+    from rnpid_verify.verify.maps import MapContext
+    from tests.conftest import load_example_dict
+
+    data = copy.deepcopy(load_example_dict("certified_two_link.toml"))
+    v = VARIANTS[variant]
+    data["controller"].update(K_p=v["K_p"], K_v=v["K_v"])
+    data["controller"]["s"]["rho"] = v["rho"]
+    ctx = MapContext.build(parse_config(data))
+    res = feasibility_map(ctx, MapSpec("g", MapAxis.log("K_p", 10.0, 200.0, 8),
+                                       MapAxis.log("K_v", 0.5, 100.0, 8)))
+    for iy, ix in [(2, 3), (5, 6), (4, 1)]:
+        cfg = ctx.config_at(K_p=float(res.x[ix]), K_v=float(res.y[iy]))
+        ver = verify(cfg, ctx.model, list(ctx.checks))
+        cert = {c.equation: c for c in ver.conditions}
+        for lab, st in res.statuses.items():
+            if lab in cert and st[iy, ix] != "INCONCLUSIVE":
+                assert st[iy, ix] == cert[lab].status.value, (variant, lab)
+        assert res.certified[iy, ix] == (ver.verdict is Verdict.CERTIFIED)

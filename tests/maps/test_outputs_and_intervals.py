@@ -1,0 +1,111 @@
+"""The interval arithmetic behind every map point, and the map's data formats (NPZ without
+pickles, CSV, a JSON-ready summary)."""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+from fractions import Fraction
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from rnpid_verify.errors import ConfigError
+from rnpid_verify.verify.maps import (
+    MapAxis,
+    MapSpec,
+    _Iv,
+    feasibility_map,
+    map_summary,
+    map_to_csv,
+    map_to_npz,
+)
+
+finite = st.floats(min_value=-1e150, max_value=1e150, allow_nan=False, allow_infinity=False)
+
+
+def _contains(iv: _Iv, exact: Fraction) -> bool:
+    """NaN end points mean "unknown" (every test on them is False): vacuously fine."""
+    lo, hi = float(iv.lo), float(iv.hi)
+    if math.isnan(lo) or math.isnan(hi):
+        return True
+    return (lo == -math.inf or Fraction(lo) <= exact) and (hi == math.inf or exact <= Fraction(hi))
+
+
+@given(a=finite, b=finite)
+def test_interval_operations_enclose_the_exact_result(a, b):
+    with np.errstate(all="ignore"):  # overflow to inf and 0·inf = NaN are allowed outcomes
+        A, B = _Iv(a), _Iv(b)
+        fa, fb = Fraction(a), Fraction(b)
+        assert _contains(A + B, fa + fb)
+        assert _contains(A - B, fa - fb)
+        assert _contains(A * B, fa * fb)
+        assert _contains(A.sq(), fa * fa)
+        if b != 0:
+            assert _contains(A / B, fa / fb)
+        if a >= 0:
+            r = A.sqrt()
+            assert Fraction(float(r.lo)) ** 2 <= fa <= Fraction(float(r.hi)) ** 2
+
+
+@given(lo=finite, w=st.floats(0, 1e10), x=finite, y=st.floats(0, 1))
+def test_interval_products_enclose_every_member(lo, w, x, y):
+    with np.errstate(all="ignore"):
+        iv = _Iv(lo, lo + w)
+        member = Fraction(lo) + Fraction(y) * (Fraction(float(iv.hi)) - Fraction(lo))
+        assert _contains(iv * _Iv(x), member * Fraction(x))
+        assert _contains(iv.abs(), abs(member))
+
+
+def test_bad_specs_raise():
+    with pytest.raises(ConfigError, match="unknown map parameter"):
+        MapAxis("K_d", [1.0, 2.0])
+    with pytest.raises(ConfigError, match="positive"):
+        MapAxis("K_p", [0.0, 1.0])
+    with pytest.raises(ConfigError, match="increase"):
+        MapAxis("K_p", [2.0, 1.0])
+    with pytest.raises(ConfigError, match="same parameter"):
+        MapSpec("x", MapAxis("K_p", [1.0]), MapAxis("K_p", [2.0]))
+
+
+@pytest.fixture(scope="module")
+def small(certified_context):
+    spec = MapSpec("small", MapAxis.log("K_p", 5.0, 200.0, 7), MapAxis.log("K_v", 0.5, 50.0, 5))
+    return feasibility_map(certified_context, spec, exact_budget=0)
+
+
+def test_npz_round_trip_without_pickles(small):
+    data = np.load(io.BytesIO(map_to_npz(small)), allow_pickle=False)
+    np.testing.assert_array_equal(data["x"], small.x)
+    np.testing.assert_array_equal(data["certified"], small.certified)
+    np.testing.assert_array_equal(data["p_max"], small.p_max)
+    labels = {slug: lab for slug, lab in data["labels"]}
+    assert set(labels.values()) == set(small.statuses)
+    for slug, lab in labels.items():
+        np.testing.assert_array_equal(data[f"status_{slug}"], small.statuses[lab])
+        np.testing.assert_array_equal(data[f"margin_{slug}"], small.margins[lab])
+    meta = json.loads(str(data["meta"]))
+    assert meta["x_param"] == "K_p" and meta["design_point"] == [100.0, 30.0]
+
+
+def test_csv_has_one_row_per_point(small):
+    lines = map_to_csv(small).splitlines()
+    assert len(lines) == 1 + small.certified.size
+    header = lines[0].split(",")
+    assert header[:4] == ["K_p", "K_v", "certified", "binding"]
+    assert "status (33)" in header and "margin (34)" in header
+    row = lines[1].split(",")
+    assert float(row[0]) == pytest.approx(small.x[0]) and row[2] in ("true", "false")
+
+
+def test_summary_is_json_without_nan(small):
+    s = map_summary(small)
+    json.dumps(s, allow_nan=False)
+    assert s["points"] == 35 and s["certified_points"] == int(small.certified.sum())
+    assert s["nearest_design_point"]["values"]["K_p"] == pytest.approx(small.x[5])
+    assert sum(s["status_counts"]["(33)"].values()) == 35
+    assert s["p_max"]["defined_points"] == int(np.isfinite(small.p_max).sum())
+    assert not math.isnan(s["certified_fraction"])
