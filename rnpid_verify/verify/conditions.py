@@ -23,7 +23,7 @@ from ..derivations.codegen import to_arb
 from ..derivations.model import ArmModel, exact
 from ..derivations.quantities import Quantities, symmetric_part
 from ..derivations.shaping import ShapingFunction
-from .boxes import Region
+from .boxes import Region, point_balls
 from .branch_and_bound import inf_lambda_min
 from .enclosure import SymmetricMatrixFunction
 from .rigorous_linalg import (
@@ -396,9 +396,11 @@ def _pd_over_region(eq: str, Q: sp.Matrix, mu_sym, mu_up: float, mu_lo, q, regio
     refuted = False
     wq = [float(x) for x in res.witness]
     if not proved and mu_lo is not None and math.isfinite(mu_lo):
-        fn_lo = SymmetricMatrixFunction(Q.subs(mu_sym, sp.Rational(mu_lo)), q)
-        refuted = fn_lo.lambda_min_at(np.asarray(res.witness)).upper < 0 and \
-            region.contains_point(res.witness)
+        # With the attained μ̄, is Q still indefinite at the witness? (ball arithmetic)
+        Q_lo = Q.subs(mu_sym, sp.Rational(mu_lo))
+        k = Q_lo.shape[0]
+        at = to_arb(q, Q_lo)(*point_balls(res.witness))
+        refuted = _not_pd(arb_mat(k, k, at)) and region.contains_point(res.witness)
     margin = res.lower if res.lower is not None else None
     detail = (f"{what}. inf over Ω of λ_min of the symmetric part with μ̄ ≤ {mu_up:.6g}: "
               f"rigorous lower bound {res.lower}, attained {res.upper:.6g} at q = "
