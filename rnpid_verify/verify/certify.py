@@ -33,7 +33,8 @@ from .conditions import (
 from .constants import ConstantsEngine
 from .workspace import is_convex, workspace_region
 
-__all__ = ["Verification", "verify", "verdict_of", "initial_configuration"]
+__all__ = ["Verification", "verify", "verdict_of", "initial_configuration", "assumption_1",
+           "model_properties"]
 
 Progress = Callable[[float, str], None]
 
@@ -96,6 +97,22 @@ def model_properties(model_checks: list[ModelCheck], lam_min: ConstantBound, C_s
         f"{skew.status.value if skew else 'not checked'}", lam_min.witness_q)
 
 
+def assumption_1(config: Config, model: ArmModel, quantities: Quantities, region: Region
+                 ) -> tuple[list[AssumptionResult], Equilibrium]:
+    """Assumption 1 on Ω: J and Ĵ nonsingular, one equilibrium q_e of x_d, q(0) in Ω."""
+    margin, budget = config.workspace.singularity_margin, config.verify.box_budget
+    assumptions = [
+        nonsingular("J(q) nonsingular on Ω", quantities.det_J, model.q, region, margin,
+                    is_convex(config), budget),
+        nonsingular("Ĵ(q) nonsingular on Ω", quantities.det_Jhat, model.q, region, margin,
+                    is_convex(config), budget),
+    ]
+    eq = find_equilibrium(model, region, config.task.x_d, budget)
+    assumptions.append(eq.result)
+    assumptions.append(initial_in_workspace(initial_configuration(config, model), region))
+    return assumptions, eq
+
+
 def verify(config: Config, model: ArmModel, model_checks: list[ModelCheck],
            progress: Progress | None = None) -> Verification:
     say = progress or (lambda f, m: None)
@@ -106,17 +123,7 @@ def verify(config: Config, model: ArmModel, model_checks: list[ModelCheck],
     seconds["quantities"] = time.perf_counter() - t
     say(0.05, "Assumption 1: nonsingular Jacobians, unique equilibrium, initial state")
     t = time.perf_counter()
-    margin = config.workspace.singularity_margin
-    budget = config.verify.box_budget
-    assumptions = [
-        nonsingular("J(q) nonsingular on Ω", quantities.det_J, model.q, region, margin,
-                    is_convex(config), budget),
-        nonsingular("Ĵ(q) nonsingular on Ω", quantities.det_Jhat, model.q, region, margin,
-                    is_convex(config), budget),
-    ]
-    eq = find_equilibrium(model, region, config.task.x_d, budget)
-    assumptions.append(eq.result)
-    assumptions.append(initial_in_workspace(initial_configuration(config, model), region))
+    assumptions, eq = assumption_1(config, model, quantities, region)
     seconds["assumption_1"] = time.perf_counter() - t
     constants: dict[str, ConstantBound] = {}
     conditions: list[ConditionResult] = []

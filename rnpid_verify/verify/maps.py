@@ -635,10 +635,9 @@ class MapContext:
         from ..derivations.checks import model_checks
         from ..derivations.model import build_model
         from ..derivations.quantities import bound_quantities
-        from .assumptions import find_equilibrium, initial_in_workspace, nonsingular
-        from .certify import model_properties, initial_configuration
+        from .certify import assumption_1, model_properties
         from .constants import ConstantsEngine
-        from .workspace import is_convex, workspace_region
+        from .workspace import workspace_region
 
         say = progress or (lambda f, m: None)
         say(0.0, "model")
@@ -649,16 +648,7 @@ class MapContext:
         quantities = bound_quantities(model)
         region = workspace_region(config, model, quantities)
         say(0.1, "Assumption 1")
-        margin, budget = config.workspace.singularity_margin, config.verify.box_budget
-        assumptions = [
-            nonsingular("J(q) nonsingular on Ω", quantities.det_J, model.q, region, margin,
-                        is_convex(config), budget),
-            nonsingular("Ĵ(q) nonsingular on Ω", quantities.det_Jhat, model.q, region, margin,
-                        is_convex(config), budget),
-        ]
-        eq = find_equilibrium(model, region, config.task.x_d, budget)
-        assumptions.append(eq.result)
-        assumptions.append(initial_in_workspace(initial_configuration(config, model), region))
+        assumptions, eq = assumption_1(config, model, quantities, region)
         singular = any(a.status is not Status.HOLDS for a in assumptions[:2])
         if (eq.result.status is Status.FAILS and not eq.balls) or not math.isfinite(eq.radius) \
                 or singular:
