@@ -14,7 +14,11 @@ from .model import ArmModel, exact
 
 __all__ = ["model_checks", "skew_symmetry_residual", "inertial_fit"]
 
-_PROBE = np.random.default_rng(20240613)
+_PROBE_SEED = 20240613  # probe points of the checks: the same in every run and call order
+
+
+def _probe() -> np.random.Generator:
+    return np.random.default_rng(_PROBE_SEED)
 
 
 def _is_zero(expr: sp.Expr) -> bool:
@@ -27,7 +31,8 @@ def _worst_point(expr_matrix: sp.Matrix, symbols, ranges, samples: int = 400):
     from .codegen import to_numpy
 
     f = to_numpy(list(symbols), expr_matrix)
-    pts = np.array([_PROBE.uniform(lo, hi, samples) for lo, hi in ranges])
+    rng = _probe()
+    pts = np.array([rng.uniform(lo, hi, samples) for lo, hi in ranges])
     vals = np.abs(f(*pts)).reshape(-1, samples).max(axis=0)
     k = int(np.argmax(vals))
     return float(vals[k]), pts[:, k]
@@ -70,8 +75,9 @@ def inertial_fit(model: ArmModel) -> dict:
     fM = sp.lambdify(list(q), model.M, "numpy")
     fg = sp.lambdify(list(q), model.g, "numpy")
     A, yM, G, yg = [], [], [[] for _ in range(n)], [[] for _ in range(n)]
+    rng = _probe()
     for _ in range(16):
-        qv = _PROBE.uniform(-np.pi, np.pi, n)
+        qv = rng.uniform(-np.pi, np.pi, n)
         Mv, gv = np.asarray(fM(*qv), float), np.asarray(fg(*qv), float).ravel()
         for (a, b), cs in cM.items():
             A.append([float(f(*qv)) for f in cs])
@@ -197,5 +203,5 @@ def _planar_consistency(model: ArmModel) -> ModelCheck:
 
 def _max_abs(expr: sp.Expr, model: ArmModel) -> float:
     f = sp.lambdify(list(model.q), expr, "numpy")
-    pts = _PROBE.uniform(-np.pi, np.pi, (model.n, 200))
+    pts = _probe().uniform(-np.pi, np.pi, (model.n, 200))
     return float(np.max(np.abs(np.broadcast_to(f(*pts), (200,)))))
