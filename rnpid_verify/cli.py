@@ -79,7 +79,12 @@ CSV_EVERY = 10  # CSV files hold every 10th output sample; simulations.npz holds
 
 
 def _write_simulations(out_dir: Path, result) -> None:
-    """Simulation data: one CSV per run, all runs in one NPZ, the metrics and claims as JSON."""
+    """Simulation data: one CSV per run, all runs in one NPZ, the metrics and claims as JSON,
+    and the Monte-Carlo campaign's runs and summary."""
+    if result.campaign is not None:
+        atomic_write(out_dir / "simulations" / "campaign.json",
+                     json.dumps(result.campaign.to_json(), indent=2, ensure_ascii=False,
+                                allow_nan=False))
     if not result.simulations:
         return
     import io

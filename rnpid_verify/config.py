@@ -258,6 +258,16 @@ class Noise(_Section):
     sample_rate: Positive = 1000.0  # [Hz]
 
 
+class Campaign(_Section):
+    """A Monte-Carlo campaign of the configured law (0 runs: none)."""
+
+    runs: Annotated[int, Field(ge=0, le=100_000)] = 0
+    length_error: NonNegative = 0.05        # relative std of each estimated length l̂_i
+    orientation_std_deg: NonNegative = 2.0  # std of the task-frame offset Δθ [deg]
+    q0_spread: NonNegative = 0.05           # each q_i(0) shifted by U(−spread, spread) [rad]
+    scenario: Literal["nominal", "perturbed"] = "perturbed"
+
+
 class Simulation(_Section):
     t_final: Positive = 20.0                 # [s]
     dt_output: Positive = 0.001              # output grid [s]
@@ -272,6 +282,7 @@ class Simulation(_Section):
     lugre: LuGre = LuGre()
     disturbance: Disturbance = Disturbance()
     noise: Noise = Noise()
+    campaign: Campaign = Campaign()
 
 
 class Maps(_Section):

@@ -59,6 +59,7 @@ class RunResult:
     maps: list = field(default_factory=list)
     synthesis: object = None
     tuning: object = None
+    campaign: object = None
     audit: object = None
     timings: dict[str, float] = field(default_factory=dict)
 
@@ -82,7 +83,6 @@ def _maps(config: Config, model: ArmModel, ver: Verification, stages: Stages,
           progress: Progress):
     """The default feasibility maps, the SDP gain synthesis (re-verified rigorously) and the
     ε_I tuning assistant of Section 2.3."""
-    from .scaleout import Executor
     from .verify.maps import MapContext, default_maps
     from .verify.synthesis import synthesize_gains
     from .verify.tuning import tune_eps_I
@@ -91,10 +91,9 @@ def _maps(config: Config, model: ArmModel, ver: Verification, stages: Stages,
     if not context.ready:
         progress("maps", 1.0, "skipped: Assumption 1 does not hold, so no constants to map")
         return [], None, None
-    executor = (Executor.from_address(stages.scheduler) if stages.scheduler
-                else Executor.local())
-    maps = default_maps(context, executor=executor, resolution=config.maps.resolution,
-                        progress=lambda f, m: progress("maps", 0.8 * f, m))
+    with _executor(stages) as executor:
+        maps = default_maps(context, executor=executor, resolution=config.maps.resolution,
+                            progress=lambda f, m: progress("maps", 0.8 * f, m))
     progress("maps", 0.8, "gain synthesis (cvxpy SDP) and its rigorous re-verification")
     synthesis = synthesize_gains(context)
     progress("maps", 0.95, f"synthesis: {synthesis.status.value}"
@@ -103,6 +102,31 @@ def _maps(config: Config, model: ArmModel, ver: Verification, stages: Stages,
     tuning = tune_eps_I(context)
     progress("maps", 1.0, f"{len(maps)} maps; ε_I tuning: {tuning.status.value}")
     return maps, synthesis, tuning
+
+
+def _executor(stages: Stages):
+    from .scaleout import Executor
+
+    return Executor.from_address(stages.scheduler) if stages.scheduler else Executor.local()
+
+
+def _campaign(config: Config, stages: Stages, progress: Progress):
+    """The Monte-Carlo campaign of ``simulation.campaign`` on the sweep executor."""
+    from .sim.campaign import CampaignSpec, run_campaign
+
+    c = config.simulation.campaign
+    spec = CampaignSpec(runs=c.runs, length_error=c.length_error,
+                        orientation_std_deg=c.orientation_std_deg, q0_spread=c.q0_spread,
+                        scheme=config.controller.law, scenario=c.scenario,
+                        seed=config.simulation.seed)
+    progress("campaign", 0.0, f"{c.runs} Monte-Carlo runs of {config.controller.law}")
+    with _executor(stages) as executor:
+        result = run_campaign(config, spec, executor,
+                              progress=lambda done, total: progress(
+                                  "campaign", done / total, f"{done}/{total} runs"))
+    s = result.summary
+    progress("campaign", 1.0, f"{s['succeeded']}/{s['runs']} succeeded, {s['settled']} settled")
+    return result
 
 
 def _audit(config: Config, model: ArmModel, ver: Verification, progress: Progress):
@@ -155,6 +179,12 @@ def run(config: Config, config_sha256: str, progress: Progress = _quiet,
         sims, claims = _simulations(model, config, progress)
         timings["simulate"] = time.perf_counter() - t0
 
+    campaign = None
+    if stages.simulate and config.simulation.campaign.runs > 0:
+        t0 = time.perf_counter()
+        campaign = _campaign(config, stages, progress)
+        timings["campaign"] = time.perf_counter() - t0
+
     maps, synthesis, tuning = [], None, None
     if stages.maps and config.maps.enabled:
         t0 = time.perf_counter()
@@ -190,6 +220,8 @@ def run(config: Config, config_sha256: str, progress: Progress = _quiet,
     extras = {}
     if synthesis is not None:
         extras["gain_synthesis"] = synthesis.summary()
+    if campaign is not None:
+        extras["campaign"] = campaign.to_json()["summary"]
     if tuning is not None:
         extras["eps_I_tuning"] = tuning.summary() if hasattr(tuning, "summary") else \
             dataclasses.asdict(tuning)
@@ -200,4 +232,4 @@ def run(config: Config, config_sha256: str, progress: Progress = _quiet,
                                           extras=certificate.extras | jsonable(extras))
     return RunResult(config=config, model=model, certificate=certificate, verification=ver,
                      simulations=sims, claims=claims, maps=maps, synthesis=synthesis,
-                     tuning=tuning, audit=audit_result, timings=timings)
+                     tuning=tuning, campaign=campaign, audit=audit_result, timings=timings)

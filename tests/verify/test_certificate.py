@@ -20,7 +20,7 @@ from rnpid_verify.config import parse_config
 from rnpid_verify.derivations.checks import model_checks
 from rnpid_verify.derivations.codegen import to_numpy
 from rnpid_verify.derivations.model import build_model
-from rnpid_verify.verify.certify import verify, verdict_of
+from rnpid_verify.verify.certify import verdict_of, verify
 from rnpid_verify.verify.conditions import condition_34
 from tests.conftest import load_example_dict
 
