@@ -47,8 +47,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-audit", action="store_true", help="skip the audit of the proof")
     p.add_argument("--no-report", action="store_true", help="write no HTML/PDF report")
     p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="run the map sweeps on this Dask distributed scheduler "
-                        "(default: the cores of this machine)")
+                   help="run the map sweeps and Monte-Carlo campaigns on this Dask "
+                        "distributed scheduler (default: the cores of this machine)")
     p.add_argument("--version", action="version", version=f"rnpid-verify {__version__}")
     return p
 
@@ -107,6 +107,19 @@ def _write_simulations(out_dir: Path, result) -> None:
     payload = {"runs": summary, "paper_claims": [dataclasses.asdict(c) for c in result.claims]}
     atomic_write(sim_dir / "summary.json",
                  json.dumps(jsonable(payload), indent=2, ensure_ascii=False, allow_nan=False))
+
+
+def _scheduler_reachable(address: str) -> bool:
+    """Connect once before the long stages, so that a wrong --scheduler fails at once."""
+    from .scaleout import Executor
+
+    try:
+        Executor.from_address(address, timeout=10.0).close()
+    except Exception as exc:  # noqa: BLE001 - any connection failure is bad input here
+        print(f"rnpid-verify: cannot reach the Dask scheduler at {address!r}: {exc}",
+              file=sys.stderr)
+        return False
+    return True
 
 
 def _write_maps(out_dir: Path, result) -> None:
@@ -175,6 +188,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"rnpid-verify: bad configuration: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     out_dir = Path(args.out) if args.out else Path("rnpid-out") / config_path.stem
+    if args.scheduler and not _scheduler_reachable(args.scheduler):
+        return EXIT_BAD_INPUT
     stages = Stages(simulate=not args.no_sim, maps=not args.no_maps, audit=not args.no_audit,
                     scheduler=args.scheduler)
     try:

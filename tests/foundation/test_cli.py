@@ -66,3 +66,10 @@ def test_paper_case_writes_certificate_and_bad_input_keeps_it(tmp_path, capsys):
     assert main([str(cfg), "--out", str(out), "--quiet"]) == 2
     assert cert_path.read_bytes() == before
     assert not [p for p in out.iterdir() if p.name.startswith(".")]
+
+
+def test_unreachable_scheduler_exits_2(capsys):
+    code = main([str(EXAMPLES / "paper_case1.toml"), "--scheduler", "tcp://127.0.0.1:9"])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "cannot reach the Dask scheduler" in err and "Traceback" not in err
