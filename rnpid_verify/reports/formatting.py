@@ -106,8 +106,8 @@ def constant_label(name: str) -> tuple[str, str]:
 def status_mark(status: Any) -> str:
     """A glyph that tells the status apart without colour."""
     s = getattr(status, "value", status)
-    return {"HOLDS": "✔", "PASS": "✔", "CERTIFIED": "✔", "FAILS": "✘", "FAIL": "✘",
-            "VIOLATED": "✘"}.get(str(s), "?")
+    return {"HOLDS": "✔", "PASS": "✔", "CERTIFIED": "✔", "OK": "✔", "FAILS": "✘", "FAIL": "✘",
+            "VIOLATED": "✘", "COUNTEREXAMPLE": "✘", "GAP": "!"}.get(str(s), "?")
 
 
 _DQ = re.compile(r"\bdq(\d+)\b")
