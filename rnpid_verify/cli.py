@@ -212,7 +212,10 @@ def main(argv: list[str] | None = None) -> int:
         print("rnpid-verify: internal failure (exit 3); earlier outputs were left as they were",
               file=sys.stderr)
         return EXIT_INTERNAL
-    _summary(result, out_dir, report)
+    try:
+        _summary(result, out_dir, report)
+    except BrokenPipeError:  # the reader (e.g. `| head`) went away: not an error of the run
+        sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - keeps the exit from re-raising
     return EXIT_CERTIFIED if cert.verdict == Verdict.CERTIFIED else EXIT_NOT_CERTIFIED
 
 

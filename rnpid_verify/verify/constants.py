@@ -77,6 +77,11 @@ def _from_inf(res: InfResult, method: str, detail: str, seconds: float) -> Const
         gap=res.gap if lower is not None else None, boxes=res.boxes, seconds=seconds)
 
 
+# Said of every constant that involves q_e (see the interpretation "Equilibrium q_e").
+AT_QE = ("; q_e enters as the exact rational centre of its Krawczyk enclosure (radius about "
+         "1e-11 rad), whose effect is below the certificate's margin floor")
+
+
 def _exact_matrix(A: np.ndarray) -> sp.Matrix:
     return sp.Matrix([[exact(v) for v in row] for row in np.asarray(A, float)])
 
@@ -210,8 +215,8 @@ class ConstantsEngine:
         res = sup_ratio(fn, self.region, **self._bb)
         return self._store(name, _from_sup(
             res, "branch and bound; direct ball evaluation away from q_e, mean-value form "
-                 "‖[∇N][∇x]⁻¹[Σ]⁻¹‖ on boxes near q_e (finite at the removable 0/0)", what,
-            time.perf_counter() - t))
+                 "‖[∇N][∇x]⁻¹[Σ]⁻¹‖ on boxes near q_e (finite at the removable 0/0)",
+            what + AT_QE, time.perf_counter() - t))
 
     def k_g(self) -> ConstantBound:
         return self._ratio("k_g", self.quantities.gravity_term, None,
@@ -219,7 +224,7 @@ class ConstantsEngine:
 
     def k_g_bar(self) -> ConstantBound:
         return self._sup_norm("k_g_bar", self._at_qe(self.quantities.gravity_term),
-                              "k̄_g of (10): sup over Ω of ‖Ĵ⁻ᵀ(q)[g(q) − g(q_e)]‖")
+                              "k̄_g of (10): sup over Ω of ‖Ĵ⁻ᵀ(q)[g(q) − g(q_e)]‖" + AT_QE)
 
     def _jacobian_term(self) -> sp.Matrix:
         q = self.quantities
@@ -240,7 +245,8 @@ class ConstantsEngine:
 
     def k_j_bar(self) -> ConstantBound:
         return self._sup_norm("k_j_bar", self._at_qe(self._jacobian_term()),
-                              "k̄_j of (12): sup over Ω of ‖Ĵ⁻ᵀ(q)[I − Ĵᵀ(q)Ĵ⁻ᵀ(q_e)]g(q_e)‖")
+                              "k̄_j of (12): sup over Ω of ‖Ĵ⁻ᵀ(q)[I − Ĵᵀ(q)Ĵ⁻ᵀ(q_e)]g(q_e)‖"
+                              + AT_QE)
 
     def mu_bar(self) -> ConstantBound:
         s = ShapingFunction.from_config(self.config.shaping("s"))
