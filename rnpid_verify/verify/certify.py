@@ -128,8 +128,8 @@ def verify(config: Config, model: ArmModel, model_checks: list[ModelCheck],
     constants: dict[str, ConstantBound] = {}
     conditions: list[ConditionResult] = []
     singular = any(a.status is not Status.HOLDS for a in assumptions[:2])
-    if eq.result.status is Status.FAILS and not eq.balls or not math.isfinite(eq.radius) \
-            or singular:
+    no_equilibrium = not eq.balls or not math.isfinite(eq.radius)
+    if no_equilibrium or singular:
         why = ("Ĵ or J is not proved nonsingular on Ω" if singular else
                "no isolated equilibrium q_e in Ω")
         say(1.0, f"constants skipped: {why}")

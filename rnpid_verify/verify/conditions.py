@@ -91,12 +91,11 @@ def condition_48(config: Config, model: ArmModel, q_e_balls) -> ConditionResult:
     for every constant disturbance with |τ_d,j| ≤ d_j. s′_I is affine in τ_d, so its
     largest |entry| is |K_I⁻¹Ĵ⁻ᵀ(q_e)f_0|_i + Σ_j |(K_I⁻¹Ĵ⁻ᵀ(q_e))_ij| d_j."""
     n = model.n
-    _, g = _at_qe(model, q_e_balls)
+    J, g = _at_qe(model, q_e_balls)
     gravity_comp = config.controller.law == "rnpid_gravity"
     scale = arb(repr(float(config.controller.gravity_estimate.scale)))
     f0 = (scale - 1) * g if gravity_comp else -g
     center = equilibrium_integral(config, model, q_e_balls, f0)
-    J, _ = _at_qe(model, q_e_balls)
     G = _mat(config.gains()["K_I"]).solve(J.transpose().inv())
     d = config.vector(config.verify.disturbance_bound)
     worst = [abs(center[i, 0]) + sum(abs(G[i, j]) * arb(repr(float(d[j]))) for j in range(n))
@@ -187,8 +186,8 @@ def q_e_list(q_e_balls) -> list[float]:
 
 
 def _gain_scalars(config: Config, c: dict[str, ConstantBound], use: str):
-    """α, λ_M{K_p}, and (p, μ̄, λ̄, η) as arb balls: their rigorous upper bounds
-    (``use = "upper"``) or attained values (``use = "lower"``)."""
+    """(p, μ̄, λ̄, η) as arb balls: their rigorous upper bounds (``use = "upper"``) or
+    attained values (``use = "lower"``); None where a bound is missing."""
     vals = {}
     for name in ("p", "mu_bar", "sup_lambda_max_Jhat_invT_Kv_Jhat_inv", "eta"):
         v = getattr(c[name], use)
