@@ -35,7 +35,7 @@ sys.path.insert(0, str(ROOT))
 from rnpid_verify.certificate import Verdict  # noqa: E402
 from rnpid_verify.config import load_config  # noqa: E402
 from rnpid_verify.verify.certify import verify  # noqa: E402
-from rnpid_verify.verify.maps import (  # noqa: E402
+from rnpid_verify.design import (  # noqa: E402
     MapAxis,
     MapContext,
     MapSpec,

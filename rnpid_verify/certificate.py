@@ -9,7 +9,8 @@ from enum import Enum, StrEnum
 from typing import Any
 
 __all__ = ["CheckStatus", "Status", "Verdict", "ModelCheck", "AssumptionResult",
-           "ConstantBound", "ConditionResult", "Interpretation", "Certificate", "jsonable"]
+           "ConstantBound", "Fix", "ConditionResult", "Interpretation", "Certificate",
+           "jsonable"]
 
 
 class CheckStatus(StrEnum):
@@ -37,14 +38,23 @@ class ModelCheck:
     subject: str
     status: CheckStatus
     detail: str
+    id: str = ""
 
 
 @dataclass(frozen=True)
 class AssumptionResult:
+    """One part of Assumption 1 (or the model properties (6)-(7) the proof uses).
+
+    ``id`` is stable ("J_nonsingular", "Jhat_nonsingular", "unique_equilibrium",
+    "q0_in_workspace", "model_properties"); ``data`` holds its numbers (e.g. every solution
+    of x(q) = x_d in the joint box, with whether it lies in Ω)."""
+
     name: str
     status: Status
     detail: str
     witness_q: list[float] | None = None
+    id: str = ""
+    data: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -64,7 +74,37 @@ class ConstantBound:
 
 
 @dataclass(frozen=True)
+class Fix:
+    """What one parameter alone, the others fixed, would have to be for a condition to hold.
+
+    ``needed`` is the value (same shape as ``current``: a number, or one entry per axis) at
+    which the condition holds, the nearest to ``current`` in the direction ``direction``
+    ("raise" or "lower"); null when no value in the searched range makes it hold, with the
+    reason. ``holds_on`` is the interval of the parameter's scale (relative to ``current``)
+    on which the condition was proved, when it was searched as a scale. ``rigorous``: the
+    condition was proved at ``needed`` with rigorous bounds; ``tight``: a value 1 % short
+    of ``needed`` (in its direction) no longer holds."""
+
+    parameter: str
+    current: Any
+    needed: Any
+    reason: str
+    rigorous: bool
+    direction: str = ""
+    tight: bool = False
+    holds_on: tuple[float | None, float | None] | None = None
+
+
+@dataclass(frozen=True)
 class ConditionResult:
+    """A condition of Theorem 1 or Section 2.3, decided (see :mod:`.verify.conditions`).
+
+    ``margin`` is rigorous (positive where the condition holds), ``margin_attained`` the same
+    quantity with the attained constants; ``required``/``actual`` are what the design must
+    beat and what it has (per axis where the condition is per axis), in the spec's
+    ``quantity_unit``; ``ratio`` = actual/required (> 1 where it holds); ``fixes`` one
+    :class:`Fix` per parameter that enters the condition."""
+
     equation: str
     status: Status
     margin: float | None
@@ -72,6 +112,12 @@ class ConditionResult:
     detail: str
     unit: str = ""
     name: str = ""
+    id: str = ""
+    required: Any = None
+    actual: Any = None
+    ratio: float | None = None
+    margin_attained: float | None = None
+    fixes: tuple[Fix, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -97,6 +143,17 @@ class Certificate:
     audit: dict[str, Any] | None = None
     verdict_reason: str = ""
     extras: dict[str, Any] = field(default_factory=dict)
+    summary: tuple[str, ...] = ()
+    remedies: tuple[dict[str, Any], ...] = ()
+    remedies_note: str = ""
+    sensitivity: dict[str, Any] = field(default_factory=dict)
+
+    def condition(self, condition_id: str) -> ConditionResult | None:
+        """The condition with the stable id ``condition_id`` ("28", "33", ...), if any."""
+        return next((c for c in self.conditions if c.id == condition_id), None)
+
+    def assumption(self, assumption_id: str) -> AssumptionResult | None:
+        return next((a for a in self.assumptions if a.id == assumption_id), None)
 
     def to_json(self) -> dict[str, Any]:
         return jsonable(asdict(self))

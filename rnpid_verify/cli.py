@@ -43,6 +43,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", help="output folder (default rnpid-out/<stem>/)")
     p.add_argument("--quiet", action="store_true", help="print only the final summary")
     p.add_argument("--no-sim", action="store_true", help="skip the closed-loop simulations")
+    p.add_argument("--no-design", action="store_true",
+                   help="skip the fixes, sensitivity, gain synthesis and remedies")
     p.add_argument("--no-maps", action="store_true", help="skip the feasibility maps")
     p.add_argument("--no-audit", action="store_true", help="skip the audit of the proof")
     p.add_argument("--no-report", action="store_true", help="write no HTML/PDF report")
@@ -127,7 +129,7 @@ def _write_maps(out_dir: Path, result) -> None:
     if not result.maps:
         return
     from .certificate import jsonable
-    from .verify.maps import map_summary, map_to_csv, map_to_npz
+    from .design import map_summary, map_to_csv, map_to_npz
 
     summaries = []
     for k, mp in enumerate(result.maps):
@@ -191,7 +193,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.scheduler and not _scheduler_reachable(args.scheduler):
         return EXIT_BAD_INPUT
     stages = Stages(simulate=not args.no_sim, maps=not args.no_maps, audit=not args.no_audit,
-                    scheduler=args.scheduler)
+                    design=not args.no_design, scheduler=args.scheduler)
     try:
         result = run(config, config_sha256(text), progress=_printer(args.quiet), stages=stages)
         cert = result.certificate
@@ -220,19 +222,35 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _summary(result, out_dir: Path, report=None) -> None:
+    from . import explain
+
     cert = result.certificate
     fails = [c for c in cert.model_checks if c.status.value != "PASS"]
     print(f"verdict: {cert.verdict.value}")
-    if cert.verdict_reason:
+    for line in cert.summary:
+        print(f"  {line}")
+    if cert.verdict_reason and cert.verdict_reason not in " ".join(cert.summary):
         print(f"  {cert.verdict_reason}")
     print(f"model checks: {len(cert.model_checks) - len(fails)} pass, {len(fails)} not")
     for c in fails:
         print(f"  {c.status.value}: {c.name} {c.equation}")
+    print("Assumption 1 and the model:")
     for a in cert.assumptions:
         print(f"  {a.status.value:<12} {a.name}")
-    for c in cert.conditions:
-        margin = "n/a" if c.margin is None else f"{c.margin:.4g} {c.unit}".strip()
-        print(f"  {c.equation:>6} {c.status.value:<12} margin {margin}")
+    eq = cert.assumption("unique_equilibrium")
+    for sol in (eq.data.get("solutions", []) if eq is not None else []):
+        where = "in Ω" if sol["in_workspace"] else "outside Ω"
+        print(f"               x(q) = x_d at q = {explain.fmt(sol['q'], 5)} ({sol['role']}, "
+              f"{where})")
+    print("conditions:")
+    for row in explain.conditions_table(cert.conditions):
+        print(f"  {row}")
+    if cert.remedies:
+        print("remedies (each certified afresh):")
+        for r in cert.remedies:
+            print("  " + ", ".join(f"{k} = {explain.fmt(v, 5)}" for k, v in r["changes"].items()))
+    elif cert.remedies_note:
+        print(f"remedies: {cert.remedies_note}")
     if cert.audit is not None:
         a = cert.audit
         gaps = sum(f["status"] == "GAP" for f in a["findings"])

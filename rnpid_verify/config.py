@@ -63,7 +63,14 @@ class Estimate(_Section):
     lengths: PositiveVector                          # l̂_i [m], Fig. 3(a)
     orientation_offset_deg: Finite = 0.0             # Δθ [deg], task-frame rotation, Fig. 3(b)
     jacobian_printed: tuple[tuple[Formula, ...], ...] | None = None  # a printed Ĵ(q) to check
+    jacobian_source: Literal["derived", "printed"] = "derived"  # the Ĵ the controller uses
     p: Positive | Literal["derive"] = "derive"       # bound (32) on ‖J − Ĵ‖ over Ω
+
+    @model_validator(mode="after")
+    def _printed_present(self):
+        if self.jacobian_source == "printed" and self.jacobian_printed is None:
+            raise _keyed("jacobian_source", "\"printed\" needs estimate.jacobian_printed")
+        return self
 
 
 class Arm(_Section):
@@ -216,6 +223,7 @@ class Verification(_Section):
     delta: PositiveVector | Positive = 1.0           # δ of (52)/(53) [N m]
     disturbance_bound: tuple[NonNegative, ...] | NonNegative = 0.0  # |τ_d,i| of (47)-(49) [N m]
     T_s_set: Literal["decoupled", "coupled"] = "decoupled"
+    kv_term_33: Literal["printed", "alpha"] = "printed"  # K_v term of (33)/(37): as printed or α·
     mu_bar_form: Literal["norm", "componentwise"] = "norm"
     k_j_form: Literal["transpose", "printed"] = "transpose"
     actuator_margin_form: Literal["worst_case", "printed"] = "worst_case"

@@ -11,7 +11,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib import metadata
 
-from . import __version__
+import numpy as np
+
+from . import __version__, explain
 from .certificate import Certificate, Verdict
 from .config import Config
 from .derivations.checks import model_checks
@@ -40,11 +42,13 @@ def versions() -> dict[str, str]:
 @dataclass(frozen=True)
 class Stages:
     """Which optional stages run (the certificate always does), and where sweeps run
-    (``scheduler``: the address of a Dask cluster; None: the cores of this machine)."""
+    (``scheduler``: the address of a Dask cluster; None: the cores of this machine).
+    ``design``: the fixes, sensitivity, synthesis, tuning and remedies of the certificate."""
 
     simulate: bool = True
     maps: bool = True
     audit: bool = True
+    design: bool = True
     scheduler: str | None = None
 
 
@@ -79,29 +83,75 @@ def _simulations(model: ArmModel, config: Config, progress: Progress):
     return results, claims
 
 
-def _maps(config: Config, model: ArmModel, ver: Verification, stages: Stages,
-          progress: Progress):
-    """The default feasibility maps, the SDP gain synthesis (re-verified rigorously) and the
-    ε_I tuning assistant of Section 2.3."""
-    from .verify.maps import MapContext, default_maps
-    from .verify.synthesis import synthesize_gains
-    from .verify.tuning import tune_eps_I
+@dataclass
+class _Design:
+    conditions: list
+    summary: tuple[str, ...] = ()
+    remedies: tuple = ()
+    remedies_note: str = ""
+    sensitivity: dict = field(default_factory=dict)
+    synthesis: object = None
+    tuning: object = None
 
-    context = MapContext.from_verification(config, model, ver)
+
+def _design(config: Config, model: ArmModel, ver: Verification, context, checks,
+            progress: Progress) -> _Design:
+    """What would have to change: the fixes of every condition, the sensitivity to Ω and p,
+    the SDP gain synthesis and the ε_I tuning of Section 2.3, and remedies re-verified with
+    full rigour."""
+    from .certificate import Fix
+    from .design import synthesize_gains, tune_eps_I
+    from .design.fixes import condition_fixes
+    from .design.remedies import remedies
+    from .design.sensitivity import sensitivity, workspace_fix
+    from .theorem1 import spec
+
+    if not context.ready:
+        progress("design", 1.0, "skipped: Assumption 1 does not hold, so no constants")
+        return _Design(list(ver.conditions), remedies_note="not searched: Assumption 1 is "
+                       "not established")
+    conditions = condition_fixes(context, ver.conditions,
+                                 progress=lambda f, m: progress("design", 0.4 * f, m))
+    progress("design", 0.4, "sensitivity: Ω shrunk about q_e, the limit Ω → {q_e}, and p")
+    sens = sensitivity(config, model, ver, checks,
+                       progress=lambda f, m: progress("design", 0.4 + 0.3 * f, m))
+    if "workspace" in sens:
+        scales = [r["scale"] for r in sens["workspace"]]
+        updated = []
+        for c in conditions:
+            if "workspace" in spec(c.id).parameter_keys:
+                scale, hopeless = workspace_fix(sens["workspace"], sens["limit"], c.id)
+                mu = sens["limit"]["constants_lower"].get("mu_bar")
+                fix = Fix("workspace", 1.0, scale, explain.workspace_fix(
+                    c.id, scale, hopeless, scales, f"μ̄ ≥ {explain.fmt(mu)} as Ω → {{q_e}}"),
+                    True, direction="at most", tight=False)
+                c = dataclasses.replace(c, fixes=c.fixes + (fix,))
+            updated.append(c)
+        conditions = updated
+    progress("design", 0.7, "gain synthesis (cvxpy SDP) and the ε_I tuning of Section 2.3")
+    synthesis = synthesize_gains(context, reverify=False)
+    tuning = tune_eps_I(context)
+    progress("design", 0.8, "remedies: candidate designs, each certified afresh")
+    found, note = remedies(config, model, checks, conditions, synthesis,
+                           progress=lambda f, m: progress("design", 0.8 + 0.2 * f, m))
+    progress("design", 1.0, f"{len(found)} remedies; synthesis {synthesis.status.value}; "
+                            f"ε_I tuning {tuning.status.value}")
+    return _Design(conditions, remedies=tuple(found), remedies_note=note, sensitivity=sens,
+                   synthesis=synthesis, tuning=tuning)
+
+
+def _maps(context, stages: Stages, progress: Progress) -> list:
+    """The default feasibility maps."""
+    from .design import default_maps
+
     if not context.ready:
         progress("maps", 1.0, "skipped: Assumption 1 does not hold, so no constants to map")
-        return [], None, None
+        return []
     with _executor(stages) as executor:
-        maps = default_maps(context, executor=executor, resolution=config.maps.resolution,
-                            progress=lambda f, m: progress("maps", 0.8 * f, m))
-    progress("maps", 0.8, "gain synthesis (cvxpy SDP) and its rigorous re-verification")
-    synthesis = synthesize_gains(context)
-    progress("maps", 0.95, f"synthesis: {synthesis.status.value}"
-                           + (f", re-verified {synthesis.verdict.value}"
-                              if synthesis.verdict is not None else ""))
-    tuning = tune_eps_I(context)
-    progress("maps", 1.0, f"{len(maps)} maps; ε_I tuning: {tuning.status.value}")
-    return maps, synthesis, tuning
+        maps = default_maps(context, executor=executor, resolution=context.config.maps.resolution,
+                            progress=lambda f, m: progress("maps", f, m))
+    progress("maps", 1.0, f"{len(maps)} maps")
+    return maps
 
 
 def _executor(stages: Stages):
@@ -130,7 +180,7 @@ def _campaign(config: Config, stages: Stages, progress: Progress):
 
 
 def _audit(config: Config, model: ArmModel, ver: Verification, progress: Progress):
-    from .verify.audit import audit
+    from .audit import audit
 
     if ver.equilibrium is None or not ver.constants.get("mu_bar") or \
             ver.constants["mu_bar"].upper is None:
@@ -185,11 +235,23 @@ def run(config: Config, config_sha256: str, progress: Progress = _quiet,
         campaign = _campaign(config, stages, progress)
         timings["campaign"] = time.perf_counter() - t0
 
-    maps, synthesis, tuning = [], None, None
-    if stages.maps and config.maps.enabled:
+    context = None
+    if (stages.design or (stages.maps and config.maps.enabled)) and ver.equilibrium is not None:
+        from .design import MapContext
+
+        context = MapContext.from_verification(config, model, ver)
+    design = _Design(list(ver.conditions))
+    if stages.design and context is not None:
         t0 = time.perf_counter()
-        maps, synthesis, tuning = _maps(config, model, ver, stages, progress)
+        design = _design(config, model, ver, context, checks, progress)
+        timings["design"] = time.perf_counter() - t0
+
+    maps = []
+    if stages.maps and config.maps.enabled and context is not None:
+        t0 = time.perf_counter()
+        maps = _maps(context, stages, progress)
         timings["maps"] = time.perf_counter() - t0
+    synthesis, tuning = design.synthesis, design.tuning
 
     audit_result = None
     if stages.audit:
@@ -199,12 +261,19 @@ def run(config: Config, config_sha256: str, progress: Progress = _quiet,
     verdict, reason = verdict_after_audit(ver.verdict, audit_result)
 
     v = config.verify
+    reason = "; ".join(r for r in (ver.verdict_reason, reason) if r)
+    lam_Kp = float(np.linalg.eigvalsh(config.gains()["K_p"]).min())
+    summary = explain.summary(design.conditions, ver.constants, lam_Kp, ver.verdict_reason)
     certificate = Certificate(
         verdict=verdict, verdict_reason=reason, config_sha256=config_sha256,
+        summary=summary, remedies=design.remedies,
+        remedies_note=design.remedies_note or ("not searched (--no-design)"
+                                               if not stages.design else ""),
+        sensitivity=design.sensitivity,
         versions=versions(),
         audit=None if audit_result is None else audit_result.to_json(),
         interpretation=interpretations(config), model_checks=checks,
-        assumptions=ver.assumptions, constants=ver.constants, conditions=ver.conditions,
+        assumptions=ver.assumptions, constants=ver.constants, conditions=design.conditions,
         provenance={"config_name": config.name,
                     "timings_s": timings | {f"verify.{k}": s for k, s in ver.seconds.items()},
                     "tolerances": {"relative_tolerance": v.relative_tolerance,

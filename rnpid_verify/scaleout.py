@@ -33,7 +33,8 @@ from typing import Any, TypeVar
 import numpy as np
 
 __all__ = ["Executor", "SerialExecutor", "LocalExecutor", "DaskExecutor", "Progress",
-           "task_seed", "process_cache", "config_key", "clear_process_cache"]
+           "task_seed", "process_cache", "seed_process_cache", "config_key",
+           "clear_process_cache"]
 
 T = TypeVar("T")
 
@@ -91,7 +92,7 @@ def clear_process_cache() -> None:
         _BUILD_LOCKS.clear()
 
 
-def _store_in_process_cache(key: Hashable, value: Any) -> None:
+def seed_process_cache(key: Hashable, value: Any) -> None:
     """Seed this process's cache (used to hand objects built in the parent to tasks run by a
     :class:`SerialExecutor`)."""
     with _CACHE_LOCK:

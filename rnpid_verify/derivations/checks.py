@@ -115,7 +115,7 @@ def model_checks(model: ArmModel, q_ranges) -> list[ModelCheck]:
         "M symmetric", "(3)", "M(q)",
         CheckStatus.PASS if all(e == 0 for e in asym) else CheckStatus.FAIL,
         "M(q) − M(q)ᵀ simplifies to 0" if all(e == 0 for e in asym)
-        else f"M − Mᵀ = {asym.tolist()}"))
+        else f"M − Mᵀ = {asym.tolist()}", id="M_symmetric"))
 
     gJ = model.g.jacobian(sp.Matrix(q))
     gasym = (gJ - gJ.T).applyfunc(sp.simplify)
@@ -124,9 +124,11 @@ def model_checks(model: ArmModel, q_ranges) -> list[ModelCheck]:
         "g is a gradient", "(3)", "g(q)",
         CheckStatus.PASS if conservative else CheckStatus.FAIL,
         "∂g/∂q is symmetric, so g = ∂P/∂q for a potential P" if conservative
-        else f"∂g/∂q is not symmetric: ∂g/∂q − (∂g/∂q)ᵀ = {gasym.tolist()}"))
+        else f"∂g/∂q is not symmetric: ∂g/∂q − (∂g/∂q)ᵀ = {gasym.tolist()}",
+        id="g_gradient"))
 
-    for label, C in (("Christoffel C", model.C_christoffel), ("printed C", model.C_printed)):
+    for label, C, cid in (("Christoffel C", model.C_christoffel, "skew_christoffel"),
+                          ("printed C", model.C_printed, "skew_printed")):
         if C is None:
             continue
         res = skew_symmetry_residual(model.M, C, q, qd)
@@ -135,13 +137,13 @@ def model_checks(model: ArmModel, q_ranges) -> list[ModelCheck]:
                                      CheckStatus.PASS,
                                      "(Ṁ − 2C) + (Ṁ − 2C)ᵀ simplifies to 0, so yᵀ(Ṁ − 2C)y = 0 "
                                      "for every y (the paper prints ∃y; ∀y is what the proof "
-                                     "uses)"))
+                                     "uses)", id=cid))
         else:
             worst, at = _worst_point(res, list(q) + list(qd), list(q_ranges) + vel_ranges)
             checks.append(ModelCheck(
                 f"skew-symmetry of Ṁ − 2C ({label})", "(7)", label, CheckStatus.FAIL,
                 f"(Ṁ − 2C) + (Ṁ − 2C)ᵀ = {res.tolist()} ≠ 0; largest entry {worst:.4g} at "
-                f"(q, q̇) = {np.round(at, 4).tolist()}"))
+                f"(q, q̇) = {np.round(at, 4).tolist()}", id=cid))
 
     if model.C_printed is not None:
         diff = (model.C_printed - model.C_christoffel).applyfunc(sp.simplify)
@@ -149,7 +151,8 @@ def model_checks(model: ArmModel, q_ranges) -> list[ModelCheck]:
         if same:
             checks.append(ModelCheck("printed C equals the Christoffel C of M", "(3)",
                                      "printed C", CheckStatus.PASS,
-                                     "the printed C(q, q̇) − C from Christoffel symbols is 0"))
+                                     "the printed C(q, q̇) − C from Christoffel symbols is 0",
+                                     id="C_printed_matches"))
         else:
             worst, at = _worst_point(diff, list(q) + list(qd), list(q_ranges) + vel_ranges)
             checks.append(ModelCheck(
@@ -157,24 +160,25 @@ def model_checks(model: ArmModel, q_ranges) -> list[ModelCheck]:
                 CheckStatus.FAIL,
                 f"printed C − Christoffel C = {diff.tolist()}; largest entry {worst:.4g} at "
                 f"(q, q̇) = {np.round(at, 4).tolist()}. Christoffel C = "
-                f"{model.C_christoffel.tolist()}"))
+                f"{model.C_christoffel.tolist()}", id="C_printed_matches"))
 
     if model.source == "matrices":
         checks.append(_planar_consistency(model))
 
     if model.Jhat_printed is not None:
-        diff = (model.Jhat_printed - model.Jhat).applyfunc(sp.simplify)
+        diff = (model.Jhat_printed - model.Jhat_derived).applyfunc(sp.simplify)
         same = all(e == 0 for e in diff)
         if same:
             checks.append(ModelCheck("printed Ĵ equals ∂x̂/∂q", "(5)", "Ĵ(q)", CheckStatus.PASS,
                                      "the printed Ĵ(q) is the derivative of the estimated "
-                                     f"forward kinematics x̂(q) = {model.x_hat.T.tolist()[0]}"))
+                                     f"forward kinematics x̂(q) = {model.x_hat.T.tolist()[0]}",
+                                     id="Jhat_printed_matches"))
         else:
             worst, at = _worst_point(diff, q, q_ranges)
             checks.append(ModelCheck(
                 "printed Ĵ equals ∂x̂/∂q", "(5)", "Ĵ(q)", CheckStatus.FAIL,
                 f"printed Ĵ − ∂x̂/∂q = {diff.tolist()}; largest entry {worst:.4g} at q = "
-                f"{np.round(at, 4).tolist()}"))
+                f"{np.round(at, 4).tolist()}", id="Jhat_printed_matches"))
     return checks
 
 
@@ -186,11 +190,11 @@ def _planar_consistency(model: ArmModel) -> ModelCheck:
     if fit["residual_M"] > 1e-8 * scale:
         return ModelCheck(name, "(3)", subject, CheckStatus.FAIL,
                           f"no planar arm with these lengths has this M(q) (least-squares "
-                          f"residual {fit['residual_M']:.3g})")
+                          f"residual {fit['residual_M']:.3g})", id="planar_consistency")
     if fit["residual_joint"] <= 1e-8 * scale:
         return ModelCheck(name, "(3)", subject, CheckStatus.PASS,
                           "one set of link parameters (m_i, m_i c_i, I_i + m_i c_i²) "
-                          "reproduces both M(q) and g(q)")
+                          "reproduces both M(q) and g(q)", id="planar_consistency")
     parts = "; ".join(f"g_{i + 1}: printed {model.g[i]}, implied by M {pred}"
                       for i, pred in fit["determined_g"].items()
                       if sp.simplify(model.g[i] - pred) != 0)
@@ -198,7 +202,8 @@ def _planar_consistency(model: ArmModel) -> ModelCheck:
                       "M(q) fits planar link parameters, but no parameters fit M(q) and g(q) "
                       f"together (residual {fit['residual_joint']:.3g})"
                       + (f". The entries of g that M determines: {parts}" if parts else "")
-                      + ". The tool verifies and simulates the printed M and g as given.")
+                      + ". The tool verifies and simulates the printed M and g as given.",
+                      id="planar_consistency")
 
 
 def _max_abs(expr: sp.Expr, model: ArmModel) -> float:

@@ -53,7 +53,9 @@ class ArmModel:
 
     ``C`` is the Coriolis matrix the tool uses (the Christoffel one unless the config asks
     for the printed one); ``C_christoffel`` and ``C_printed`` are kept for the checks.
-    ``x``/``J`` are the true kinematics, ``x_hat``/``Jhat`` the controller's estimate.
+    ``x``/``J`` are the true kinematics, ``x_hat`` the controller's estimated kinematics and
+    ``Jhat`` the Ĵ the controller uses: ``Jhat_derived`` = ∂x̂/∂q unless
+    ``estimate.jacobian_source = "printed"`` selects ``Jhat_printed``.
     """
 
     n: int
@@ -69,6 +71,7 @@ class ArmModel:
     C_christoffel: sp.Matrix
     C_printed: sp.Matrix | None = None
     Jhat_printed: sp.Matrix | None = None
+    Jhat_derived: sp.Matrix | None = None
     source: str = "planar"
     lengths: tuple[float, ...] = ()
     gravity: tuple[float, float] = (0.0, 9.8)
@@ -171,7 +174,9 @@ def build_model(config: Config) -> ArmModel:
     Jhat_printed = (_formula_matrix(est.jacobian_printed, names_q, "estimate.jacobian_printed")
                     if est.jacobian_printed is not None else None)
     C = C_printed if arm.C_source == "printed" else C_ch
-    return ArmModel(n=n, q=q, qd=qd, M=M, C=C, g=g, x=x, J=J, x_hat=x_hat, Jhat=Jhat,
+    used = Jhat_printed if est.jacobian_source == "printed" else Jhat
+    return ArmModel(n=n, q=q, qd=qd, M=M, C=C, g=g, x=x, J=J, x_hat=x_hat, Jhat=used,
                     C_christoffel=C_ch, C_printed=C_printed, Jhat_printed=Jhat_printed,
+                    Jhat_derived=Jhat,
                     source=arm.model, lengths=tuple(kin.lengths), gravity=tuple(arm.gravity),
                     angles=kin.angles, convention=kin.convention)

@@ -205,7 +205,8 @@ def build_report(bundle: ReportBundle, *, pdf: bool | None = None) -> ReportFile
         "workspace_figure": ws_fig, "workspace_notes": ws.notes, "paths_figure": paths_fig,
         "workspace_absent": "The workspace figure could not be drawn.",
         "witness_rows": witness_rows(ws),
-        "conditions": conditions_rows(cert.conditions),
+        "conditions": conditions_rows(cert.conditions, cert.constants,
+                                      _lambda_min_K_p(bundle.config)),
         "maps": maps, "sim_groups": sims,
         "metrics": metrics_rows(bundle.simulations, scheme_label),
         "claims": claims_rows(bundle.claims),
@@ -231,3 +232,7 @@ def build_report(bundle: ReportBundle, *, pdf: bool | None = None) -> ReportFile
                    if pdf is None else "PDF not requested by the caller.")
     return ReportFiles(html=html, pdf=pdf_bytes, pdf_message=message, figures=figs.files,
                        warnings=tuple(warnings), timings=timings)
+
+
+def _lambda_min_K_p(config) -> float:
+    return float(np.linalg.eigvalsh(config.gains()["K_p"]).min())

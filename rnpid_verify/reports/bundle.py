@@ -17,7 +17,7 @@ class ReportBundle:
     :class:`rnpid_verify.verify.certify.Verification` (or None when it was not run);
     ``simulations`` a list of :class:`rnpid_verify.sim.result.SimResult`; ``claims`` the
     paper-claims table of the simulations; ``maps`` a list of
-    :class:`rnpid_verify.verify.map_result.MapResult`; ``audit`` the proof audit, when run."""
+    :class:`rnpid_verify.design.map_result.MapResult`; ``audit`` the proof audit, when run."""
 
     config: Config
     config_text: str

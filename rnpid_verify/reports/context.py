@@ -10,7 +10,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import re
 from enum import Enum
 from typing import Any
 
@@ -272,32 +271,30 @@ def assumption_rows(assumptions) -> list[dict[str, Any]]:
             for a in assumptions]
 
 
-_SPLIT = re.compile(r"(?<=[.;])\s+")
-_CHANGE = re.compile(r"\b(must|To hold|would have to|needs? to|has to|at least|at most)\b")
+def conditions_rows(conditions, constants=None, lambda_min_K_p=None) -> list[dict[str, Any]]:
+    """Rows of the conditions table: what the condition requires, what the design has, the
+    ratio, the one-line reading of it, and the fixes (from the certificate's structured
+    fields; nothing is parsed from ``detail``)."""
+    from .. import explain
 
-
-def _change_sentences(detail: str) -> list[str]:
-    return [p.strip().rstrip(";.") for p in _SPLIT.split(detail or "")
-            if _CHANGE.search(p)]
-
-
-def conditions_rows(conditions) -> list[dict[str, Any]]:
-    """Rows of the conditions table; a failing condition says what would have to change."""
     rows = []
     for c in conditions:
         st = _value(c.status)
-        change: list[str] = []
-        if st != "HOLDS":
-            change = _change_sentences(c.detail)
-            if not change and c.margin is not None and st == "FAILS":
-                change = [f"the margin must rise by at least {fmt_number(abs(c.margin), 5)} "
-                          f"{c.unit} to reach zero"]
+        fixes = [{"parameter": explain.symbol(f.parameter), "key": f.parameter,
+                  "text": explain.fix_text(f), "reason": f.reason,
+                  "proved": "yes" if f.rigorous and f.needed is not None else "no"}
+                 for f in c.fixes]
+        change = [explain.fix_text(f) for f in c.fixes
+                  if st != "HOLDS" and f.needed is not None and f.rigorous]
         rows.append({
-            "equation": c.equation, "name": c.name or DASH, "status": _status(c.status),
-            "margin": fmt_margin(c.margin, ""), "unit": c.unit or DASH,
+            "id": c.id, "equation": c.equation, "name": c.name or DASH,
+            "status": _status(c.status), "margin": fmt_margin(c.margin, ""),
+            "unit": c.unit or DASH, "required": explain.fmt(c.required, 4),
+            "actual": explain.fmt(c.actual, 4), "ratio": explain.fmt(c.ratio, 3),
             "witness": fmt_vector(c.witness_q, 6, "rad") if c.witness_q is not None else
             "not configuration-dependent (constants or q_e)",
-            "detail": c.detail, "change": change,
+            "line": explain.condition_line(c, constants, lambda_min_K_p),
+            "detail": c.detail, "change": change, "fixes": fixes,
         })
     return rows
 

@@ -1,4 +1,4 @@
-"""Feasibility maps (:class:`~rnpid_verify.verify.map_result.MapResult`) as figures: the
+"""Feasibility maps (:class:`~rnpid_verify.design.map_result.MapResult`) as figures: the
 certified/binding-condition map and the per-condition status maps as categorical images, p_max
 as a filled contour with the config's p as a contour line, the design point marked."""
 

@@ -97,7 +97,7 @@ def find_equilibrium(model: ArmModel, region: Region, x_d, box_budget: int = 200
             res = AssumptionResult("unique equilibrium q_e in Ω", Status.INCONCLUSIVE,
                                    f"a numerical solution q = {z.round(6).tolist()} of "
                                    f"x(q) = x_d could not be isolated by the Krawczyk test",
-                                   z.tolist())
+                                   z.tolist(), id="unique_equilibrium")
             return Equilibrium(z, tuple(point_balls(z)), math.inf, res)
         proven.append((z, radius))
     inside, outside, undecided = [], [], []
@@ -130,36 +130,76 @@ def find_equilibrium(model: ArmModel, region: Region, x_d, box_budget: int = 200
         z = undecided[0][0]
         res = AssumptionResult(name, Status.INCONCLUSIVE,
                                f"a solution of x(q) = x_d lies on the boundary of Ω at "
-                               f"q = {z.round(6).tolist()}", z.tolist())
+                               f"q = {z.round(6).tolist()}", z.tolist(),
+                               id="unique_equilibrium")
         return Equilibrium(z, tuple(point_balls(z)), math.inf, res)
     if len(inside) > 1:
         zs = [z.round(6).tolist() for z, _ in inside]
         res = AssumptionResult(name, Status.FAILS, f"x(q) = x_d has {len(inside)} solutions in "
-                               f"Ω (each proved by the Krawczyk test): {zs}", inside[1][0].tolist())
+                               f"Ω (each proved by the Krawczyk test): {zs}", inside[1][0].tolist(),
+                               id="unique_equilibrium")
         return Equilibrium(inside[0][0], (), inside[0][1], res)
     if not inside:
         res = AssumptionResult(name, Status.FAILS if complete else Status.INCONCLUSIVE,
                                "no solution of x(q) = x_d in Ω" + (
                                    " (every box of a cover of Ω excludes one)" if complete
-                                   else " was found, and the exclusion ran out of boxes"), None)
+                                   else " was found, and the exclusion ran out of boxes"), None,
+                               id="unique_equilibrium")
         return Equilibrium(np.full(model.n, np.nan), (), math.inf, res)
     z, r = inside[0]
     balls = _tight_balls(fx, fJ, x_d, z)
     others = tuple(zz for zz, _ in outside)
+    data = _solutions(model, fx, fJ, x_d, region, z)
+    listing = _listing(data["solutions"])
     if not complete:
         res = AssumptionResult(name, Status.INCONCLUSIVE,
                                f"q_e = {z.round(8).tolist()} is a proved solution in Ω, but the "
-                               f"exclusion of other solutions ran out of boxes ({box_budget})",
-                               z.tolist())
+                               f"exclusion of other solutions ran out of boxes ({box_budget}). "
+                               f"{listing}", z.tolist(), id="unique_equilibrium", data=data)
     else:
         rad = max(float(b.rad()) for b in balls)
         res = AssumptionResult(
             name, Status.HOLDS,
             f"q_e = {np.round(z, 8).tolist()} (enclosed to radius {rad:.1e} by the Krawczyk "
-            f"test); {len(outside)} other solution(s) of x(q) = x_d lie outside Ω "
-            f"({[np.round(o, 4).tolist() for o in others]}); {boxes} boxes prove no further "
-            f"solution in Ω", z.tolist())
+            f"test); {boxes} boxes prove no other solution in Ω. {listing}", z.tolist(),
+            id="unique_equilibrium", data=data | {"exclusion_boxes": boxes})
     return Equilibrium(z, tuple(balls), max(float(b.rad()) for b in balls), res, others)
+
+
+# Joint box in which every solution of x(q) = x_d is listed (one turn of every joint).
+JOINT_BOX = (-math.pi, math.pi)
+
+
+def _solutions(model: ArmModel, fx, fJ, x_d, region: Region, q_e: np.ndarray) -> dict:
+    """Every solution of x(q) = x_d in the joint box [−π, π]ⁿ (Newton from a grid, each
+    isolated by the Krawczyk test), with whether it lies in Ω and on which elbow branch;
+    ``role``: "q_e", "mirror" (the other elbow branch) or "other"."""
+    wrap = lambda z: (np.asarray(z) + math.pi) % (2 * math.pi) - math.pi  # noqa: E731
+    branch_e = model.elbow_branch(q_e)
+    out = []
+    for z in model.inverse_kinematics(x_d):
+        is_qe = bool(np.allclose(wrap(z), wrap(q_e), atol=1e-8))
+        zz = np.asarray(q_e, float) if is_qe else z
+        proved = any(_krawczyk(fx, fJ, x_d, zz, rr) for rr in (1e-6, 1e-9))
+        br = model.elbow_branch(zz)
+        role = "q_e" if is_qe else ("mirror" if br is not None and br != branch_e else "other")
+        out.append({"q": [float(v) for v in zz], "in_workspace": bool(
+            region.contains_point(zz)), "role": role, "branch": br,
+            "isolated": bool(proved)})
+    out.sort(key=lambda d: ("q_e", "mirror", "other").index(d["role"]))
+    return {"joint_box": [list(JOINT_BOX)] * model.n, "solutions": out}
+
+
+def _listing(solutions: list[dict]) -> str:
+    n = len(solutions[0]["q"]) if solutions else 0
+    parts = []
+    for s in solutions:
+        label = {"q_e": "q_e", "mirror": "the mirror configuration (other elbow branch)",
+                 "other": "another solution"}[s["role"]]
+        parts.append(f"{label} {np.round(s['q'], 4).tolist()} "
+                     f"{'in' if s['in_workspace'] else 'outside'} Ω")
+    return (f"x(q) = x_d has {len(solutions)} solution(s) in the joint box [−π, π]^{n}: "
+            + "; ".join(parts))
 
 
 def _tight_balls(fx, fJ, x_d, z: np.ndarray) -> list[arb]:

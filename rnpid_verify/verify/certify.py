@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from ..certificate import (
     AssumptionResult,
@@ -24,6 +24,7 @@ from .assumptions import Equilibrium, find_equilibrium, initial_in_workspace, no
 from .boxes import Region
 from .conditions import (
     actuator_margin,
+    applicable,
     condition_28,
     condition_32,
     condition_33,
@@ -33,8 +34,8 @@ from .conditions import (
 from .constants import ConstantsEngine
 from .workspace import is_convex, workspace_region
 
-__all__ = ["Verification", "verify", "verdict_of", "initial_configuration", "assumption_1",
-           "model_properties"]
+__all__ = ["Verification", "verify", "verdict_of", "verdict_reason_of", "model_invalid",
+           "initial_configuration", "assumption_1", "model_properties", "decide_conditions"]
 
 Progress = Callable[[float, str], None]
 
@@ -52,16 +53,41 @@ class Verification:
     region: Region
     quantities: Quantities
     seconds: dict[str, float] = field(default_factory=dict)
+    verdict_reason: str = ""
+
+    def condition(self, condition_id: str) -> ConditionResult | None:
+        return next((c for c in self.conditions if c.id == condition_id), None)
+
+    def assumption(self, assumption_id: str) -> AssumptionResult | None:
+        return next((a for a in self.assumptions if a.id == assumption_id), None)
 
 
 def verdict_of(assumptions: list[AssumptionResult], conditions: list[ConditionResult]
                ) -> Verdict:
+    """CERTIFIED when everything holds; VIOLATED when an assumption or condition fails;
+    INCONCLUSIVE otherwise, and also when the model itself is invalid (its properties (6)
+    or (7) fail): the theorem then says nothing about the design either way."""
+    if model_invalid(assumptions):
+        return Verdict.INCONCLUSIVE
     statuses = [a.status for a in assumptions] + [c.status for c in conditions]
     if any(s is Status.FAILS for s in statuses):
         return Verdict.VIOLATED
     if statuses and all(s is Status.HOLDS for s in statuses):
         return Verdict.CERTIFIED
     return Verdict.INCONCLUSIVE
+
+
+def model_invalid(assumptions: list[AssumptionResult]) -> AssumptionResult | None:
+    """The failed model-properties result, if the model itself is invalid."""
+    return next((a for a in assumptions if a.id == "model_properties"
+                 and a.status is Status.FAILS), None)
+
+
+def verdict_reason_of(assumptions: list[AssumptionResult]) -> str:
+    bad = model_invalid(assumptions)
+    return "" if bad is None else (
+        f"the model itself is invalid: {bad.detail}. Theorem 1 assumes (6) and (7), so it "
+        f"neither covers nor rules out this design")
 
 
 def initial_configuration(config: Config, model: ArmModel):
@@ -83,9 +109,10 @@ def model_properties(model_checks: list[ModelCheck], lam_min: ConstantBound, C_s
                       ) -> AssumptionResult:
     """(6) and (7) for the matrices the proof uses."""
     label = "Christoffel C" if C_source == "christoffel" else "printed C"
-    skew = next((c for c in model_checks if c.equation == "(7)" and label in c.name), None)
     pd_ok = lam_min.lower is not None and lam_min.lower > 0
     pd_bad = lam_min.upper is not None and lam_min.upper <= 0
+    skew = next((c for c in model_checks if c.id == ("skew_christoffel" if C_source ==
+                                                     "christoffel" else "skew_printed")), None)
     skew_ok = skew is not None and skew.status is CheckStatus.PASS
     skew_bad = skew is not None and skew.status is CheckStatus.FAIL
     status = (Status.HOLDS if pd_ok and skew_ok else
@@ -94,22 +121,25 @@ def model_properties(model_checks: list[ModelCheck], lam_min: ConstantBound, C_s
         "model properties (6) and (7)", status,
         f"M(q) positive definite on Ω with λ_m{{M}} ≥ {lam_min.lower} (rigorous); "
         f"skew-symmetry (7) of Ṁ − 2C for the {label}: "
-        f"{skew.status.value if skew else 'not checked'}", lam_min.witness_q)
+        f"{skew.status.value if skew else 'not checked'}", lam_min.witness_q,
+        id="model_properties")
 
 
 def assumption_1(config: Config, model: ArmModel, quantities: Quantities, region: Region
                  ) -> tuple[list[AssumptionResult], Equilibrium]:
     """Assumption 1 on Ω: J and Ĵ nonsingular, one equilibrium q_e of x_d, q(0) in Ω."""
     margin, budget = config.workspace.singularity_margin, config.verify.box_budget
+    convex = is_convex(config)
     assumptions = [
-        nonsingular("J(q) nonsingular on Ω", quantities.det_J, model.q, region, margin,
-                    is_convex(config), budget),
-        nonsingular("Ĵ(q) nonsingular on Ω", quantities.det_Jhat, model.q, region, margin,
-                    is_convex(config), budget),
+        replace(nonsingular("J(q) nonsingular on Ω", quantities.det_J, model.q, region, margin,
+                            convex, budget), id="J_nonsingular"),
+        replace(nonsingular("Ĵ(q) nonsingular on Ω", quantities.det_Jhat, model.q, region,
+                            margin, convex, budget), id="Jhat_nonsingular"),
     ]
     eq = find_equilibrium(model, region, config.task.x_d, budget)
     assumptions.append(eq.result)
-    assumptions.append(initial_in_workspace(initial_configuration(config, model), region))
+    assumptions.append(replace(initial_in_workspace(initial_configuration(config, model),
+                                                    region), id="q0_in_workspace"))
     return assumptions, eq
 
 
@@ -157,22 +187,40 @@ def verify(config: Config, model: ArmModel, model_checks: list[ModelCheck],
                                          config.arm.C_source))
     t = time.perf_counter()
     say(0.85, "conditions (28), (48), (33), (34), (52)/(53)")
-    law = config.controller.law
-    if law != "rnpid_gravity":
-        conditions.append(condition_28(config, model, eq.balls))
-    if law == "rnpid_gravity" or max(config.vector(config.verify.disturbance_bound)) > 0:
-        conditions.append(condition_48(config, model, eq.balls))
-    if config.estimate.p != "derive":
-        conditions.append(condition_32(float(config.estimate.p), engine.get("p_derived")))
-    conditions.append(condition_33(config, model, quantities, region, eq.center,
-                                   constants["mu_bar"]))
-    conditions.extend(condition_34(config, constants))
-    if law == "rnpid_gravity":
-        ups = getattr(engine, "g_hat_per_joint", None)
-        conditions.append(actuator_margin(config, model, eq.balls, g_hat_sup=ups))
-    else:
-        conditions.append(actuator_margin(config, model, eq.balls))
+    conditions = decide_conditions(config, model, quantities, region, eq, constants,
+                                   engine)
     seconds["conditions"] = time.perf_counter() - t
     say(1.0, "verification done")
     return Verification(assumptions, constants, conditions, model_checks,
-                        verdict_of(assumptions, conditions), eq, region, quantities, seconds)
+                        verdict_of(assumptions, conditions), eq, region, quantities, seconds,
+                        verdict_reason_of(assumptions))
+
+
+def decide_conditions(config: Config, model: ArmModel, quantities: Quantities, region: Region,
+                      eq: Equilibrium, constants: dict[str, ConstantBound],
+                      engine: ConstantsEngine | None = None) -> list[ConditionResult]:
+    """Every condition of :func:`.conditions.applicable` for ``config``, in order, from the
+    workspace ``constants`` (``engine`` supplies p_derived and sup|ĝ_i| when needed)."""
+    out: list[ConditionResult] = []
+    for cid in applicable(config):
+        if cid == "28":
+            out.append(condition_28(config, model, eq.balls))
+        elif cid in ("48_49", "48_50"):
+            out.append(condition_48(config, model, eq.balls))
+        elif cid == "32":
+            derived = constants.get("p_derived") or engine.get("p_derived")
+            out.append(condition_32(float(config.estimate.p), derived))
+        elif cid == "33":
+            out.append(condition_33(config, model, quantities, region, eq.center,
+                                    constants["mu_bar"]))
+        elif cid == "34_damping":
+            out.extend(condition_34(config, constants))
+        elif cid == "53":
+            if engine is not None and getattr(engine, "g_hat_per_joint", None) is None:
+                engine.sup_abs_g_hat()
+            ups = None if engine is None else engine.g_hat_per_joint
+            out.append(actuator_margin(config, model, eq.balls, g_hat_sup=ups or [None] *
+                                       model.n))
+        elif cid == "52":
+            out.append(actuator_margin(config, model, eq.balls))
+    return out

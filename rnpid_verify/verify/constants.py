@@ -20,6 +20,7 @@ import numpy as np
 import sympy as sp
 from flint import arb
 
+from .. import theorem1
 from ..certificate import ConstantBound
 from ..config import Config
 from ..derivations.model import ArmModel, exact
@@ -389,20 +390,19 @@ def _numpy_of(symbols, expr):
 
 
 def compose_eta(config: Config, c: dict[str, ConstantBound]) -> ConstantBound:
-    """η of Theorem 1:
-    η = k_c ρ̄ ε̄ √n · sup‖Ĵ⁻¹‖ + ρ̄ [p + sup‖Ĵᵀ‖] · ‖Ĵ⁻ᵀM‖_M.
-    The upper bound is computed in ball arithmetic from the upper bounds (η increases in
-    each), the lower value from the attained values."""
+    """η of Theorem 1 (:func:`rnpid_verify.theorem1.eta`) from its parts. The upper bound is
+    computed in ball arithmetic from the upper bounds (η increases in each), the lower value
+    from the attained values."""
     s = config.shaping("s")
-    rho, eps, n = arb(repr(float(max(s["rho"])))), arb(repr(float(max(s["eps"])))), config.n
-    names = ("k_c", "p", "sup_norm_Jhat_inv", "sup_norm_Jhat_T", "sup_norm_Jhat_invT_M")
+    rho, eps = arb(repr(float(max(s["rho"])))), arb(repr(float(max(s["eps"]))))
+    sqrt_n = arb(config.n).sqrt()
 
     def combine(vals):
         kc, p, jinv, jt, jm = (arb(v) for v in vals)
-        return kc * rho * eps * arb(n).sqrt() * jinv + rho * (p + jt) * jm
+        return theorem1.eta(kc, p, jinv, jt, jm, rho, eps, sqrt_n)
 
-    ups = [c[k].upper for k in names]
-    lows = [c[k].lower for k in names]
+    ups = [c[k].upper for k in ETA_PARTS]
+    lows = [c[k].lower for k in ETA_PARTS]
     upper = float_upper(combine(ups)) if all(u is not None for u in ups) else None
     lower = float_lower(combine(lows)) if all(v is not None and math.isfinite(v)
                                              for v in lows) else None

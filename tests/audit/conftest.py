@@ -12,10 +12,10 @@ from dataclasses import dataclass
 
 import pytest
 
+from rnpid_verify.audit import AuditResult, audit
 from rnpid_verify.config import parse_config
 from rnpid_verify.derivations.checks import model_checks
 from rnpid_verify.derivations.model import build_model
-from rnpid_verify.verify.audit import AuditResult, audit
 from rnpid_verify.verify.certify import Verification, verify
 from tests.conftest import load_example_dict
 

@@ -7,9 +7,9 @@ from types import SimpleNamespace
 
 import pytest
 
+from rnpid_verify.audit import AuditStatus, audit
 from rnpid_verify.config import parse_config
 from rnpid_verify.derivations.model import build_model
-from rnpid_verify.verify.audit import AuditStatus, audit
 from tests.conftest import load_example_dict
 
 

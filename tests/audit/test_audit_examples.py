@@ -14,8 +14,8 @@ import math
 import numpy as np
 import pytest
 
+from rnpid_verify.audit import AuditStatus
 from rnpid_verify.certificate import Status, Verdict
-from rnpid_verify.verify.audit import AuditStatus
 
 GAP, OK, CEX = AuditStatus.GAP, AuditStatus.OK, AuditStatus.COUNTEREXAMPLE
 
@@ -264,6 +264,6 @@ def test_given_simulations_of_other_schemes_are_checked_only_at_their_states(cer
 
 
 def audit_with(a, **kw):
-    from rnpid_verify.verify.audit import audit
+    from rnpid_verify.audit import audit
 
     return audit(a.config, a.model, a.verification, **kw)

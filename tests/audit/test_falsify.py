@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 import sympy as sp
 
+from rnpid_verify.audit.search import Recheck, falsify
 from rnpid_verify.config import parse_config
 from rnpid_verify.derivations.model import build_model
-from rnpid_verify.verify.audit.search import Recheck, falsify
 from tests.conftest import load_example_dict
 
 KP = np.diag([10.0, 5.0])

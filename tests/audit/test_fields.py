@@ -10,15 +10,15 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from rnpid_verify.config import parse_config
-from rnpid_verify.derivations.model import build_model
-from rnpid_verify.verify.audit.fields import (
+from rnpid_verify.audit.fields import (
     field_asymmetry,
     gauss_legendre,
     loop_integral,
     one_form,
     task_jacobian,
 )
+from rnpid_verify.config import parse_config
+from rnpid_verify.derivations.model import build_model
 from tests.conftest import load_example_dict
 
 # A gradient's task Jacobian is symmetric to rounding: AD Jacobians and one 2x2 inverse.

@@ -11,12 +11,12 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from rnpid_verify.audit.lyapunov import CONSTANT_KEYS, build_lyapunov
+from rnpid_verify.audit.recheck import HighPrecision
 from rnpid_verify.config import parse_config
 from rnpid_verify.derivations.model import build_model
 from rnpid_verify.derivations.quantities import bound_quantities
 from rnpid_verify.verify.assumptions import find_equilibrium
-from rnpid_verify.verify.audit.lyapunov import CONSTANT_KEYS, build_lyapunov
-from rnpid_verify.verify.audit.recheck import HighPrecision
 from rnpid_verify.verify.workspace import workspace_region
 from tests.conftest import load_example_dict
 

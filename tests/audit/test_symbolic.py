@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from rnpid_verify.verify.audit.symbolic import derivative_identities
+from rnpid_verify.audit.symbolic import derivative_identities
 
 
 @pytest.mark.parametrize("n", [1, 2])

@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 
 from rnpid_verify.config import parse_config
-from rnpid_verify.verify.maps import MapContext
+from rnpid_verify.design import MapContext
 from tests.conftest import load_example_dict
 
 

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from rnpid_verify.certificate import Status
+from rnpid_verify.design import MapAxis, MapSpec, default_map_specs, feasibility_map
+from rnpid_verify.design.tuning import TuningStatus, eps_I_interval, tune_eps_I
 from rnpid_verify.verify.conditions import actuator_margin, condition_28, condition_48
-from rnpid_verify.verify.maps import MapAxis, MapSpec, default_map_specs, feasibility_map
-from rnpid_verify.verify.tuning import TuningStatus, eps_I_interval, tune_eps_I
 
 
 @pytest.fixture(scope="module")
@@ -27,7 +27,7 @@ def test_default_integral_map_axes(certified_context, integral_map):
     assert integral_map.x[0] == pytest.approx(cfg.maps.K_I_range[0])
     assert integral_map.y[-1] == pytest.approx(cfg.maps.eps_I_range[1])
     assert integral_map.design_point == (10.0, 2.0)
-    assert set(integral_map.statuses) >= {"(28)", "(52)", "(33)", "(34)"}
+    assert set(integral_map.statuses) >= {"28", "52", "33", "34"}
 
 
 def test_integral_map_agrees_with_the_certificate_functions(certified_context, integral_map):
@@ -36,7 +36,7 @@ def test_integral_map_agrees_with_the_certificate_functions(certified_context, i
     ny, nx = integral_map.certified.shape
     picks = list(zip(rng.integers(0, ny, 12), rng.integers(0, nx, 12)))
     # and points on both sides of each boundary
-    for lab in ("(28)", "(52)"):
+    for lab in ("28", "52"):
         st = integral_map.statuses[lab]
         change = np.argwhere(st[:, 1:] != st[:, :-1])
         for iy, ix in change[:: max(1, len(change) // 4)][:4]:
@@ -46,18 +46,18 @@ def test_integral_map_agrees_with_the_certificate_functions(certified_context, i
         cfg = ctx.config_at(K_I=kI, eps_I=eI)
         balls = ctx.equilibrium.balls
         for res in (condition_28(cfg, ctx.model, balls), actuator_margin(cfg, ctx.model, balls)):
-            assert integral_map.statuses[res.equation][iy, ix] == res.status.value, \
-                (res.equation, kI, eI)
-            assert integral_map.margins[res.equation][iy, ix] == pytest.approx(
+            assert integral_map.statuses[res.id][iy, ix] == res.status.value, \
+                (res.id, kI, eI)
+            assert integral_map.margins[res.id][iy, ix] == pytest.approx(
                 res.margin, rel=1e-9, abs=1e-12)
 
 
 def test_the_certified_band_is_where_both_conditions_hold(integral_map):
-    both = (integral_map.statuses["(28)"] == "HOLDS") & (integral_map.statuses["(52)"] == "HOLDS")
+    both = (integral_map.statuses["28"] == "HOLDS") & (integral_map.statuses["52"] == "HOLDS")
     assert np.array_equal(integral_map.certified, both)  # everything else holds here
     assert both.any() and (~both).any()
     binding = integral_map.binding[~both]
-    assert set(np.unique(binding)) <= {"(28)", "(52)"}
+    assert set(np.unique(binding)) <= {"28", "52"}
 
 
 def _holds(ctx, K_I, eps):
@@ -148,8 +148,8 @@ def test_map_over_a_single_axis_is_a_slice(certified_context):
     assert res.y is None and res.certified.shape == (30,)
     lo = tune_eps_I(certified_context).common
     eps = res.x
-    st = res.statuses["(28)"]
+    st = res.statuses["28"]
     assert np.all(st[eps > lo[0] * 1.001] == "HOLDS") and np.all(st[eps < lo[0] * 0.999]
                                                                  == "FAILS")
-    assert np.all(res.statuses["(52)"][eps < lo[1] * 0.999] == "HOLDS")
-    assert np.all(res.statuses["(52)"][eps > lo[1] * 1.001] == "FAILS")
+    assert np.all(res.statuses["52"][eps < lo[1] * 0.999] == "HOLDS")
+    assert np.all(res.statuses["52"][eps > lo[1] * 1.001] == "FAILS")

@@ -1,21 +1,20 @@
-"""A (K_p, K_v) map agrees point by point with full certificate runs (``verify`` on the
-modified configuration): wherever the map decides a condition, the certificate decides it
-the same way; margins of the closed-form conditions are the certificate's; the map's (33)
-margin, a rigorous lower bound, never exceeds the value the certificate attains."""
+"""Maps agree point by point with the certificate: by construction (both evaluate the
+formulas of rnpid_verify.theorem1) and by value. Wherever the map decides a condition, the
+certificate decides it the same way; margins of the closed-form conditions are the
+certificate's; the map's (33) margin, a rigorous lower bound, never exceeds the value the
+certificate attains."""
 
 from __future__ import annotations
-
-import re
 
 import numpy as np
 import pytest
 
 from rnpid_verify.certificate import Status, Verdict
-from rnpid_verify.verify.certify import verify
+from rnpid_verify.design import MapAxis, MapSpec, feasibility_map
+from rnpid_verify.verify.certify import decide_conditions, verify
 from rnpid_verify.verify.conditions import condition_33
-from rnpid_verify.verify.maps import MapAxis, MapSpec, feasibility_map
 
-CLOSED_FORM = ("(28)", "(52)", "(34): K_v − αηI > 0", "(34)")
+CLOSED_FORM = ("28", "52", "34_damping", "34")
 
 
 def _spec(cfg):
@@ -47,8 +46,36 @@ def _boundary_points(res, label, k=2):
     return out
 
 
-def _attained_33(detail: str) -> float:
-    return float(re.search(r"attained (-?[0-9.eE+-]+) at", detail).group(1))
+@pytest.fixture(scope="module")
+def kpki_map(certified_context):
+    """K_p and K_I leave every workspace constant as it is (μ̄, η, λ̄ do not depend on them),
+    so the certificate at a map point is decide_conditions with the context's constants."""
+    cfg = certified_context.config
+    return feasibility_map(certified_context, MapSpec(
+        "K_p, K_I", MapAxis.log("K_p", 5.0, 2000.0, 15), MapAxis.log("K_I", 0.5, 200.0, 9)))
+
+
+def test_map_and_certificate_agree_at_random_design_points(certified_context, kpki_map):
+    ctx, res = certified_context, kpki_map
+    rng = np.random.default_rng(3)
+    ny, nx = res.certified.shape
+    points = [(int(i), int(j)) for i, j in zip(rng.integers(0, ny, 5), rng.integers(0, nx, 5))]
+    points += _boundary_points(res, "34", k=1) + _boundary_points(res, "28", k=1)
+    decided = 0
+    for iy, ix in points:
+        cfg = ctx.config_at(K_p=float(res.x[ix]), K_I=float(res.y[iy]))
+        cert = {c.id: c for c in decide_conditions(cfg, ctx.model, ctx.quantities, ctx.region,
+                                                   ctx.equilibrium, ctx.constants)}
+        assert set(cert) | {"assumption_1"} == set(res.statuses)
+        for cid, c in cert.items():
+            s = res.statuses[cid][iy, ix]
+            if s != Status.INCONCLUSIVE.value:
+                decided += 1
+                assert s == c.status.value, (cid, res.x[ix], res.y[iy])
+            if cid in CLOSED_FORM and c.margin is not None:
+                assert res.margins[cid][iy, ix] == pytest.approx(c.margin, rel=1e-6, abs=1e-9)
+        assert res.margins["33"][iy, ix] <= cert["33"].margin_attained * (1 + 1e-9) + 1e-9
+    assert decided >= 0.9 * len(points) * len(CLOSED_FORM)
 
 
 @pytest.mark.slow
@@ -57,19 +84,19 @@ def test_map_agrees_with_full_certificates(certified_context, kpkv_map):
     rng = np.random.default_rng(11)
     ny, nx = res.certified.shape
     points = [(int(i), int(j)) for i, j in zip(rng.integers(0, ny, 4), rng.integers(0, nx, 4))]
-    points += _boundary_points(res, "(33)") + _boundary_points(res, "(34)")
+    points += _boundary_points(res, "33") + _boundary_points(res, "34")
     decided = 0
     for iy, ix in points:
         cfg = ctx.config_at(K_p=float(res.x[ix]), K_v=float(res.y[iy]))
         v = verify(cfg, ctx.model, list(ctx.checks))
-        cert = {c.equation: c for c in v.conditions}
+        cert = {c.id: c for c in v.conditions}
         for lab, st in res.statuses.items():
             if lab not in cert:
                 continue
             s = st[iy, ix]
             if s != Status.INCONCLUSIVE.value:
                 decided += 1
-                assert s == cert[lab].status.value, (lab, res.x[ix], res.y[iy], cert[lab].detail)
+                assert s == cert[lab].status.value, (lab, res.x[ix], res.y[iy])
             if lab in CLOSED_FORM and cert[lab].margin is not None:
                 assert res.margins[lab][iy, ix] == pytest.approx(cert[lab].margin, rel=1e-6,
                                                                  abs=1e-9)
@@ -78,22 +105,25 @@ def test_map_agrees_with_full_certificates(certified_context, kpkv_map):
         if any(st[iy, ix] == "FAILS" for st in res.statuses.values()):
             assert v.verdict is Verdict.VIOLATED
         # the map's (33) margin is a lower bound of inf λ_min(Q): below what is attained
-        assert res.margins["(33)"][iy, ix] <= _attained_33(cert["(33)"].detail) * (1 + 1e-9) \
-            + 1e-9
+        assert res.margins["33"][iy, ix] <= cert["33"].margin_attained * (1 + 1e-9) + 1e-9
     assert decided >= 0.9 * len(points) * len(CLOSED_FORM)
 
 
 def test_33_lower_bound_is_below_the_attained_value(certified_context, kpkv_map_cheap):
-    """One point next to the (33) boundary (condition_33 alone, not a full certificate):
-    the map's status is the certificate's and its margin a lower bound."""
+    """Points on both sides of the (33) boundary (condition_33 alone, not a full
+    certificate): where the map decides, its status is the certificate's, and its margin is
+    a lower bound of what the certificate attains. The map must decide both points."""
     ctx, res = certified_context, kpkv_map_cheap
-    iy, ix = _boundary_points(res, "(33)", k=1)[1]
-    cfg = ctx.config_at(K_p=float(res.x[ix]), K_v=float(res.y[iy]))
-    r = condition_33(cfg, ctx.model, ctx.quantities, ctx.region, ctx.q_e,
-                     ctx.constants["mu_bar"])
-    s = res.statuses["(33)"][iy, ix]
-    assert s == "INCONCLUSIVE" or s == r.status.value
-    assert res.margins["(33)"][iy, ix] <= _attained_33(r.detail) + 1e-9
+    pts = _boundary_points(res, "33", k=1)
+    assert len(pts) == 2
+    for iy, ix in pts:
+        s = res.statuses["33"][iy, ix]
+        assert s != "INCONCLUSIVE", (res.x[ix], res.y[iy])
+        cfg = ctx.config_at(K_p=float(res.x[ix]), K_v=float(res.y[iy]))
+        r = condition_33(cfg, ctx.model, ctx.quantities, ctx.region, ctx.q_e,
+                         ctx.constants["mu_bar"])
+        assert s == r.status.value
+        assert res.margins["33"][iy, ix] <= r.margin_attained + 1e-9
 
 
 VARIANTS = {
@@ -111,7 +141,7 @@ def test_diagonal_and_full_gains_agree_with_full_certificates(variant):
     import copy
 
     from rnpid_verify.config import parse_config
-    from rnpid_verify.verify.maps import MapContext
+    from rnpid_verify.design import MapContext
     from tests.conftest import load_example_dict
 
     data = copy.deepcopy(load_example_dict("certified_two_link.toml"))
@@ -124,7 +154,7 @@ def test_diagonal_and_full_gains_agree_with_full_certificates(variant):
     for iy, ix in [(2, 3), (5, 6), (4, 1)]:
         cfg = ctx.config_at(K_p=float(res.x[ix]), K_v=float(res.y[iy]))
         ver = verify(cfg, ctx.model, list(ctx.checks))
-        cert = {c.equation: c for c in ver.conditions}
+        cert = {c.id: c for c in ver.conditions}
         for lab, st in res.statuses.items():
             if lab in cert and st[iy, ix] != "INCONCLUSIVE":
                 assert st[iy, ix] == cert[lab].status.value, (variant, lab)

@@ -1,63 +1,23 @@
-"""The interval arithmetic behind every map point, and the map's data formats (NPZ without
-pickles, CSV, a JSON-ready summary)."""
+"""The map's data formats (NPZ without pickles, CSV, a JSON-ready summary) and its specs."""
 
 from __future__ import annotations
 
 import io
 import json
 import math
-from fractions import Fraction
 
 import numpy as np
 import pytest
-from hypothesis import given
-from hypothesis import strategies as st
 
-from rnpid_verify.errors import ConfigError
-from rnpid_verify.verify.maps import (
+from rnpid_verify.design import (
     MapAxis,
     MapSpec,
-    _Iv,
     feasibility_map,
     map_summary,
     map_to_csv,
     map_to_npz,
 )
-
-finite = st.floats(min_value=-1e150, max_value=1e150, allow_nan=False, allow_infinity=False)
-
-
-def _contains(iv: _Iv, exact: Fraction) -> bool:
-    """NaN end points mean "unknown" (every test on them is False): vacuously fine."""
-    lo, hi = float(iv.lo), float(iv.hi)
-    if math.isnan(lo) or math.isnan(hi):
-        return True
-    return (lo == -math.inf or Fraction(lo) <= exact) and (hi == math.inf or exact <= Fraction(hi))
-
-
-@given(a=finite, b=finite)
-def test_interval_operations_enclose_the_exact_result(a, b):
-    with np.errstate(all="ignore"):  # overflow to inf and 0·inf = NaN are allowed outcomes
-        A, B = _Iv(a), _Iv(b)
-        fa, fb = Fraction(a), Fraction(b)
-        assert _contains(A + B, fa + fb)
-        assert _contains(A - B, fa - fb)
-        assert _contains(A * B, fa * fb)
-        assert _contains(A.sq(), fa * fa)
-        if b != 0:
-            assert _contains(A / B, fa / fb)
-        if a >= 0:
-            r = A.sqrt()
-            assert Fraction(float(r.lo)) ** 2 <= fa <= Fraction(float(r.hi)) ** 2
-
-
-@given(lo=finite, w=st.floats(0, 1e10), x=finite, y=st.floats(0, 1))
-def test_interval_products_enclose_every_member(lo, w, x, y):
-    with np.errstate(all="ignore"):
-        iv = _Iv(lo, lo + w)
-        member = Fraction(lo) + Fraction(y) * (Fraction(float(iv.hi)) - Fraction(lo))
-        assert _contains(iv * _Iv(x), member * Fraction(x))
-        assert _contains(iv.abs(), abs(member))
+from rnpid_verify.errors import ConfigError
 
 
 def test_bad_specs_raise():
@@ -82,11 +42,11 @@ def test_npz_round_trip_without_pickles(small):
     np.testing.assert_array_equal(data["x"], small.x)
     np.testing.assert_array_equal(data["certified"], small.certified)
     np.testing.assert_array_equal(data["p_max"], small.p_max)
-    labels = {slug: lab for slug, lab in data["labels"]}
-    assert set(labels.values()) == set(small.statuses)
-    for slug, lab in labels.items():
-        np.testing.assert_array_equal(data[f"status_{slug}"], small.statuses[lab])
-        np.testing.assert_array_equal(data[f"margin_{slug}"], small.margins[lab])
+    labels = {row: lab for row, lab in data["labels"]}
+    assert set(labels) == set(small.statuses) and labels["33"] == "(33)"
+    for row in labels:
+        np.testing.assert_array_equal(data[f"status_{row}"], small.statuses[row])
+        np.testing.assert_array_equal(data[f"margin_{row}"], small.margins[row])
     meta = json.loads(str(data["meta"]))
     assert meta["x_param"] == "K_p" and meta["design_point"] == [100.0, 30.0]
 
@@ -96,7 +56,7 @@ def test_csv_has_one_row_per_point(small):
     assert len(lines) == 1 + small.certified.size
     header = lines[0].split(",")
     assert header[:4] == ["K_p", "K_v", "certified", "binding"]
-    assert "status (33)" in header and "margin (34)" in header
+    assert "status 33" in header and "margin 34" in header
     row = lines[1].split(",")
     assert float(row[0]) == pytest.approx(small.x[0]) and row[2] in ("true", "false")
 
@@ -106,6 +66,6 @@ def test_summary_is_json_without_nan(small):
     json.dumps(s, allow_nan=False)
     assert s["points"] == 35 and s["certified_points"] == int(small.certified.sum())
     assert s["nearest_design_point"]["values"]["K_p"] == pytest.approx(small.x[5])
-    assert sum(s["status_counts"]["(33)"].values()) == 35
+    assert sum(s["status_counts"]["33"].values()) == 35
     assert s["p_max"]["defined_points"] == int(np.isfinite(small.p_max).sum())
     assert not math.isnan(s["certified_fraction"])

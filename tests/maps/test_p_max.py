@@ -16,9 +16,9 @@ import pytest
 from scipy.optimize import brentq
 
 from rnpid_verify.certificate import ConstantBound, Status
+from rnpid_verify.design import MapAxis, MapSpec, feasibility_map
 from rnpid_verify.verify.conditions import condition_34
 from rnpid_verify.verify.constants import compose_eta
-from rnpid_verify.verify.maps import MapAxis, MapSpec, feasibility_map
 
 POINTS = [(40.0, 5.0), (100.0, 30.0), (150.0, 12.0), (60.0, 80.0)]
 
@@ -106,12 +106,15 @@ def test_a_slice_over_p_switches_at_p_max(certified_context, small_map):
     ps = np.sort(np.r_[np.linspace(0.002, 0.15, 60), p_max * (1 - 1e-6), p_max * (1 + 1e-6)])
     res = feasibility_map(certified_context, MapSpec("p slice", MapAxis("p", ps)),
                           exact_budget=0)
-    st34 = res.statuses["(34)"]
+    st34 = res.statuses["34"]
     assert np.all(st34[ps < p_max * (1 - 1e-7)] == "HOLDS")
-    assert np.all(st34[ps > p_max * (1 + 1e-7)] == "FAILS") or np.all(
-        st34[ps > p_max * (1 + 1e-7)] != "HOLDS")
+    # above p_max nothing holds; beyond the constants' gaps (1e-3 each) it is proved to fail,
+    # and only a narrow band next to p_max stays undecided
+    assert np.all(st34[ps > p_max * (1 + 1e-7)] != "HOLDS")
+    assert np.all(st34[ps > p_max * 1.02] == "FAILS")
+    assert np.any(st34 == "FAILS")
     assert res.p_max is None  # p is an axis
-    st32 = res.statuses["(32)"]
+    st32 = res.statuses["32"]
     assert np.all(st32[ps >= derived.upper] == "HOLDS")
     assert np.all(st32[ps < derived.lower] == "FAILS")
     cert = res.certified

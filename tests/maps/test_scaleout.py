@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from rnpid_verify.design import MapAxis, MapSpec, feasibility_map
 from rnpid_verify.scaleout import (
     Executor,
     LocalExecutor,
@@ -23,7 +24,6 @@ from rnpid_verify.scaleout import (
     process_cache,
     task_seed,
 )
-from rnpid_verify.verify.maps import MapAxis, MapSpec, feasibility_map
 
 ROOT = Path(__file__).resolve().parents[2]
 

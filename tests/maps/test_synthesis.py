@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 
 from rnpid_verify.certificate import ConstantBound, Status, Verdict
-from rnpid_verify.verify.conditions import condition_34
-from rnpid_verify.verify.constants import compose_eta
-from rnpid_verify.verify.synthesis import (
+from rnpid_verify.design.synthesis import (
     SynthesisStatus,
     largest_feasible_p,
     synthesize_gains,
 )
+from rnpid_verify.verify.conditions import condition_34
+from rnpid_verify.verify.constants import compose_eta
 
 
 @pytest.fixture(scope="module")

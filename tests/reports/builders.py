@@ -1,13 +1,13 @@
 """Inputs for the report tests that other stages make: synthetic feasibility maps (the maps
-module is not written yet; these follow :class:`~rnpid_verify.verify.map_result.MapResult`)
+module is not written yet; these follow :class:`~rnpid_verify.design.map_result.MapResult`)
 and synthetic simulation results (for bundles that must not depend on the integrators)."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from rnpid_verify.design.map_result import MapResult
 from rnpid_verify.sim.result import Metrics, SimResult, SimStatus
-from rnpid_verify.verify.map_result import MapResult
 
 __all__ = ["synthetic_map_2d", "synthetic_map_slice", "synthetic_simulation"]
 

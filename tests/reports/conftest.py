@@ -29,8 +29,9 @@ def _run(config, text):
     from rnpid_verify import pipeline
 
     if "stages" in inspect.signature(pipeline.run).parameters:
-        stages = pipeline.Stages(**{k: k == "simulate" for k in
-                                    (f.name for f in dataclasses.fields(pipeline.Stages))})
+        stages = pipeline.Stages(**{k: k in ("simulate", "design") for k in
+                                    (f.name for f in dataclasses.fields(pipeline.Stages))
+                                    if k != "scheduler"})
         return pipeline.run(config, config_sha256(text), stages=stages)
     return pipeline.run(config, config_sha256(text))
 

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
+from rnpid_verify import explain
 from rnpid_verify.certificate import ConditionResult, ConstantBound, Status, Verdict
 from rnpid_verify.reports import build_report
 from rnpid_verify.reports.context import (
@@ -79,18 +80,24 @@ def test_constant_without_a_bound_says_so():
 
 
 def test_failing_condition_says_what_would_have_to_change(paper_bundle):
-    rows = {r["equation"]: r for r in conditions_rows(paper_bundle.certificate.conditions)}
-    assert any("ε_I,2 must be at least" in t for t in rows["(28)"]["change"])
-    assert rows["(33)"]["change"]                      # margin rule when no sentence says it
-    assert rows["(52)"]["change"] == []                # holds: nothing to change
-    assert rows["(52)"]["witness"].endswith("rad")
-    assert "N·m" in rows["(52)"]["unit"]
+    rows = {r["id"]: r for r in conditions_rows(paper_bundle.certificate.conditions)}
+    fix28 = next(f for f in paper_bundle.certificate.condition("28").fixes
+                 if f.parameter == "controller.s_I.eps")
+    assert fix28.needed[0] == pytest.approx(21.6, abs=0.1)    # both axes, not only axis 2
+    assert fix28.needed[1] == pytest.approx(35.5, abs=0.1)
+    assert explain.fix_text(fix28) in rows["28"]["change"]
+    assert rows["28"]["ratio"] == explain.fmt(paper_bundle.certificate.condition("28").ratio)
+    assert rows["52"]["change"] == []                # holds: nothing to change
+    assert rows["52"]["witness"].endswith("rad")
+    assert "N·m" in rows["52"]["unit"]
 
 
-def test_condition_margin_fallback():
-    c = ConditionResult("(99)", Status.FAILS, -2.5, [0.1, 0.2], "it fails", unit="N·m")
+def test_a_condition_without_fixes_gets_no_invented_hint():
+    """No circular "the margin must rise by …" sentence: only proved fixes are listed."""
+    c = ConditionResult("(99)", Status.FAILS, -2.5, [0.1, 0.2], "it fails", unit="N·m",
+                        id="33")
     (row,) = conditions_rows([c])
-    assert row["change"] == ["the margin must rise by at least 2.5 N·m to reach zero"]
+    assert row["change"] == [] and row["fixes"] == []
     assert fmt_margin(2.5) == "+2.5"
 
 
@@ -142,7 +149,7 @@ class _Audit:
 
 
 def test_synthesis_is_shown_generically_and_the_audit_as_findings(bare_bundle):
-    from rnpid_verify.verify.audit import AuditFinding, AuditResult, AuditStatus, Counterexample
+    from rnpid_verify.audit import AuditFinding, AuditResult, AuditStatus, Counterexample
 
     findings = (AuditFinding("K_v term is a gradient", "(36)", AuditStatus.GAP, "sampled",
                              "<b>x</b> is not symmetric"),

@@ -27,12 +27,13 @@ from dataclasses import dataclass
 from enum import StrEnum
 
 import numpy as np
-from flint import arb, arb_mat
+from flint import arb
 
+from .. import theorem1 as t1
 from ..config import Config, gain_matrix
-from ..derivations.codegen import to_arb
 from ..derivations.model import ArmModel
-from .rigorous_linalg import float_lower, float_upper
+from ..verify.conditions import at_equilibrium, ball_matrix, integral_levels
+from ..verify.rigorous_linalg import float_lower, float_upper
 
 __all__ = ["TuningStatus", "EpsIInterval", "eps_I_interval", "tune_eps_I"]
 
@@ -128,37 +129,28 @@ def eps_I_interval(config: Config, model: ArmModel, q_e_balls, *, K_I=None,
     if gravity and g_hat_sup is None:
         raise ValueError("eps_I_interval: g_hat_sup (sup over Ω of |ĝ_i|) is required with "
                          "controller.law = 'rnpid_gravity'")
-    J = arb_mat(n, n, to_arb(model.q, model.Jhat)(*q_e_balls))
-    g = arb_mat(n, 1, to_arb(model.q, model.g)(*q_e_balls))
-    KIb = arb_mat([[_b(x) for x in row] for row in KI])
-    G = KIb.solve(J.transpose().inv())                        # K_I⁻¹Ĵ⁻ᵀ(q_e)
-    scale = _b(config.controller.gravity_estimate.scale)
-    f0 = (scale - 1) * g if gravity else -g
-    center = G * f0
-    use_48 = gravity or float(np.max(d)) > 0
-    need = [abs(center[i, 0]) + sum((abs(G[i, j]) * _b(d[j]) for j in range(n)), arb(0))
-            for i in range(n)]
-    if use_48:
-        integral = "(48)/(50)" if gravity else "(48)/(49)"
-    else:
-        integral = "(28)"
+    integral = "(28)"
+    sid = "28"
+    if gravity or float(np.max(d)) > 0:
+        sid = "48_50" if gravity else "48_49"
+        integral = t1.spec(sid).equation
     margin_label = "(53)" if gravity else "(52)"
+    cfg_d = config.model_copy(update={"verify": config.verify.model_copy(
+        update={"disturbance_bound": tuple(float(x) for x in d)})})
+    need = integral_levels(cfg_d, model, q_e_balls, sid, K_I=KI)
     s_I = config.shaping("s_I")
     m_I, rho_I = s_I["m"], s_I["rho"]
-    L = [need[i] / _b(m_I[i]) for i in range(n)]
-    JK = J.transpose() * KIb
+    L = [need[i] / _b(m_I[i]) for i in range(n)]          # (28)/(48): ε_I,i ≥ L_i
+    J, _ = at_equilibrium(model, q_e_balls)
     worst = config.verify.actuator_margin_form == "worst_case"
-    A = [[(abs(JK[i, j]) if worst else _positive_part(JK[i, j])) * _b(rho_I[j])
-          for j in range(n)] for i in range(n)]
+    T = t1.torque_matrix_52(J, ball_matrix(KI), worst)
+    A = [[(T[i][j] if worst else _positive_part(T[i][j])) * _b(rho_I[j]) for j in range(n)]
+         for i in range(n)]                                # (52)/(53): Σ_j A_ij ε_I,j ≤ b_i
     tau, delta = config.vector(config.controller.tau_max), config.vector(config.verify.delta)
-    bvec = []
-    for i in range(n):
-        bi = _b(tau[i]) - _b(delta[i])
-        if gravity:
-            up = g_hat_sup[i]
-            bi = bi - (_b(up) if up is not None and math.isfinite(up) else arb("inf"))
-        bvec.append(bi)
-    AL = [sum((A[i][j] * L[j] for j in range(n)), arb(0)) for i in range(n)]
+    ghat = [None] * n if not gravity else [
+        _b(u) if u is not None and math.isfinite(u) else arb("inf") for u in g_hat_sup]
+    bvec = [t1.torque_available(_b(tau[i]), _b(delta[i]), ghat[i]) for i in range(n)]
+    AL = t1.integral_torque(A, L)
     slack = [bvec[i] - AL[i] for i in range(n)]
     lower = tuple(float_upper(x) for x in L)
     # per-axis extents with the other axes at their lower limits
@@ -231,11 +223,8 @@ def tune_eps_I(context, *, K_I=None, disturbance_bound=None) -> EpsIInterval:
     if not context.ready:
         raise ValueError("tune_eps_I: the context has no isolated q_e (Assumption 1): "
                          "the integral conditions are not defined")
-    g_hat = None
-    if context.config.controller.law == "rnpid_gravity":
-        eng = context.engine()
-        eng.sup_abs_g_hat()
-        g_hat = [math.inf if u is None else float(u) for u in eng.g_hat_per_joint]
+    sup = context.g_hat_sup()
+    g_hat = None if sup is None else [math.inf if u is None else float(u) for u in sup]
     return eps_I_interval(context.config, context.model, context.equilibrium.balls, K_I=K_I,
                           disturbance_bound=disturbance_bound, g_hat_sup=g_hat)
 

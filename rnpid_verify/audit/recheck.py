@@ -22,8 +22,9 @@ import mpmath
 import numpy as np
 import sympy as sp
 
-from ...derivations.model import ArmModel
-from ...derivations.quantities import Quantities
+from .. import theorem1 as t1
+from ..derivations.model import ArmModel
+from ..derivations.quantities import Quantities
 from .lyapunov import LyapunovSetup
 
 __all__ = ["HighPrecision", "RECHECK_DIGITS"]
@@ -275,16 +276,19 @@ class HighPrecision:
             rho_bar, eps_bar = max(st.s.rho), max(st.s.eps)
             norm_Jhi = _spec(Jhi, n)
             out["lhs41"] = abs(dot(C * qdv, Jhi * s))
-            out["rhs41_printed"] = (mpmath.mpf(c["k_c"]) * rho_bar * eps_bar * mpmath.sqrt(n)
-                                    * norm_Jhi)
+            mp = {k: mpmath.mpf(c[k]) for k in ("k_c", "p", "sup_norm_Jhat_invT_M", "eta",
+                                                "mu_bar",
+                                                "sup_lambda_max_Jhat_invT_Kv_Jhat_inv")}
+            out["rhs41_printed"], _ = t1.eta_terms(mp["k_c"], mp["p"], norm_Jhi, mpmath.mpf(0),
+                                                   mp["sup_norm_Jhat_invT_M"], rho_bar,
+                                                   eps_bar, mpmath.sqrt(n))
             lam_Kp = float(np.linalg.eigvalsh((st.K_p + st.K_p.T) / 2).max())
-            cst = mpmath.mpf(c["p"]) * (lam_Kp + alpha *
-                                        mpmath.mpf(c["sup_lambda_max_Jhat_invT_Kv_Jhat_inv"])
-                                        + mpmath.mpf(c["mu_bar"]))
-            eye = mpmath.eye(n)
-            out["rhs42"] = (-dot(qdv, (Kv - alpha * mpmath.mpf(c["eta"]) * eye) * qdv)
-                            - alpha * dot(s, (Kp - mpmath.mpf(c["mu_bar"]) * eye) * s)
-                            + cst * qd_n * s_n)
+            cst = t1.coupling_42(mp["p"], lam_Kp, alpha,
+                                 mp["sup_lambda_max_Jhat_invT_Kv_Jhat_inv"], mp["mu_bar"])
+            (R11, _), (_, R22) = t1.r42_blocks(Kv, Kp, alpha, mp["eta"], mp["mu_bar"], cst,
+                                                mpmath.eye(n))
+            out["rhs42"] = t1.vdot_bound_42(dot(qdv, R11 * qdv), dot(s, R22 * s), cst, qd_n,
+                                            s_n)
             out["qd_sq"], out["s_sq"] = qd_n**2, s_n**2
             out["xt_sq"] = dot(xt, xt)
             if path:

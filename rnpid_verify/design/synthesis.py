@@ -37,9 +37,11 @@ from enum import StrEnum
 
 import numpy as np
 
+from .. import theorem1 as t1
 from ..certificate import Status, Verdict
 from ..config import Config
 from ..errors import ConfigError
+from ..verify.conditions import kv_factor_33
 
 __all__ = ["SynthesisStatus", "GainSynthesis", "LargestP", "synthesize_gains",
            "largest_feasible_p"]
@@ -138,6 +140,7 @@ class _Data:
     eta0: float                   # η at p = 0 (upper)
     eta_slope: float              # ρ̄‖Ĵ⁻ᵀM‖_M (upper)
     s_inv2: float                 # sup‖Ĵ⁻¹‖² (upper)
+    kv_factor: float              # κ of the K_v term of (33)
     Z: np.ndarray                 # samples of Ω
     Jinv: np.ndarray              # Ĵ⁻¹(q_k), (N, n, n)
     B: np.ndarray                 # Ĵ⁻ᵀMĴ⁻¹(q_k), symmetrised, (N, n, n)
@@ -181,8 +184,9 @@ def _data(context, grid: int) -> _Data:
             raise ValueError(f"synthesis: the constant {name} has no rigorous bound")
     s = cfg.shaping("s")
     rho_bar, eps_bar, n = float(max(s["rho"])), float(max(s["eps"])), cfg.n
-    eta0 = (c["k_c"].upper * rho_bar * eps_bar * math.sqrt(n) * c["sup_norm_Jhat_inv"].upper
-            + rho_bar * c["sup_norm_Jhat_T"].upper * c["sup_norm_Jhat_invT_M"].upper)
+    eta0, eta1 = t1.eta_affine_in_p(c["k_c"].upper, c["sup_norm_Jhat_inv"].upper,
+                                    c["sup_norm_Jhat_T"].upper, c["sup_norm_Jhat_invT_M"].upper,
+                                    rho_bar, eps_bar, math.sqrt(n))
     Z = _samples(context, grid)
     q = context.model.q
     fJ = to_numpy(q, context.quantities.Jhat_inv)
@@ -193,7 +197,7 @@ def _data(context, grid: int) -> _Data:
     ok = np.all(np.isfinite(Jinv), axis=(1, 2)) & np.all(np.isfinite(B), axis=(1, 2))
     d = _Data(n=n, alpha=float(cfg.controller.alpha), T=np.diag(s["rho"]),
               mu=float(c["mu_bar"].upper), eta0=float(eta0) * (1 + 1e-12),
-              eta_slope=rho_bar * float(c["sup_norm_Jhat_invT_M"].upper) * (1 + 1e-12),
+              eta_slope=float(eta1) * (1 + 1e-12), kv_factor=float(kv_factor_33(cfg)),
               s_inv2=float(c["sup_norm_Jhat_inv"].upper) ** 2 * (1 + 1e-12),
               Z=Z[ok], Jinv=np.array(Jinv[ok]), B=np.array(B[ok]))
     context.cache[key] = d
@@ -242,15 +246,14 @@ class _Problem:
                               "synthesis")
         # (33) at every sample
         for Ji, Bi in zip(d.Jinv, d.B):
-            A = (Kp + Ji.T @ Kv @ Ji - mu * I) @ T
             Q = cp.Variable((n, n), symmetric=True)
-            cons += [Q == (A + A.T) / 2 - al**2 * (T @ Bi @ T), Q >> m33 * I]
+            cons += [Q == t1.q33(Kp, Ji.T @ Kv @ Ji, T, Bi, mu, al, d.kv_factor),
+                     Q >> m33 * I]
         # (34): R of (42) with c̄ = p(t_p + α t_λ + μ̄), η = η0 + slope·p
-        c_bar = self.p * (t_p + al * t_l + mu)
+        c_bar = t1.coupling_42(self.p, t_p, al, t_l, mu)
         eta = d.eta0 + d.eta_slope * self.p
         R = cp.Variable((2 * n, 2 * n), symmetric=True)
-        Rexpr = cp.bmat([[2 * (Kv - al * eta * I), c_bar * I],
-                         [c_bar * I, 2 * al * (Kp - mu * I)]])
+        Rexpr = cp.bmat([list(row) for row in t1.r42_blocks(Kv, Kp, al, eta, mu, c_bar, I)])
         cons += [R == Rexpr, R >> m34 * np.eye(2 * n)]
         if cost == "largest_gain":
             t = cp.Variable()
@@ -339,7 +342,7 @@ def synthesize_gains(context, *, p: float | None = None, structure: str = "diago
 
     Parameters
     ----------
-    context : MapContext
+    context : ~rnpid_verify.design.maps.MapContext
         The configuration and its workspace constants (α, s and s_I are the config's).
     p : float, optional
         The Jacobian error bound; default the certificate's p (given, or the derived
@@ -386,7 +389,7 @@ def synthesize_gains(context, *, p: float | None = None, structure: str = "diago
     msg = (f"SDP ({solver_name}, {solver_status}): {cost} = {value:.6g} with {len(d.Z)} "
            f"samples of Ω, margins m33 = {prob.m33:.4g}, m34 = {prob.m34:.4g}")
     if reverify:
-        from .certify import verify
+        from ..verify.certify import verify
 
         verification = verify(new_cfg, context.model, list(context.checks))
         bad = [f"{c.equation} {c.status.value}" for c in verification.conditions
@@ -405,15 +408,14 @@ def _lmi_margins(d: _Data, Kp, Kv, p, lambda_bar) -> dict[str, float]:
     n, al, T, mu = d.n, d.alpha, d.T, d.mu
     I = np.eye(n)  # noqa: E741
     A = np.einsum("kji,jl,klm->kim", d.Jinv, Kv, d.Jinv)
-    Q = (Kp + A - mu * I) @ T
-    Q = (Q + np.swapaxes(Q, 1, 2)) / 2 - al**2 * (T @ d.B @ T)
+    Q = t1.q33(Kp, A, T, d.B, mu, al, d.kv_factor)
     m33 = float(np.linalg.eigvalsh(Q)[:, 0].min())
     lam_kp = float(np.linalg.eigvalsh(Kp).max())
     lam = float(np.linalg.eigvalsh(Kv).max()) * d.s_inv2 if lambda_bar == "norm" else \
         float(np.linalg.eigvalsh(A).max())
-    c = p * (lam_kp + al * lam + mu)
+    c = t1.coupling_42(p, lam_kp, al, lam, mu)
     eta = d.eta0 + d.eta_slope * p
-    R = np.block([[2 * (Kv - al * eta * I), c * I], [c * I, 2 * al * (Kp - mu * I)]])
+    R = np.block([list(row) for row in t1.r42_blocks(Kv, Kp, al, eta, mu, c, I)])
     return {"(33) at samples, λ_min": m33, "(34) λ_min(R)/2": float(
         np.linalg.eigvalsh(R)[0] / 2)}
 

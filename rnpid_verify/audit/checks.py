@@ -1,4 +1,4 @@
-"""The individual checks of the proof audit (see :mod:`rnpid_verify.verify.audit`)."""
+"""The individual checks of the proof audit (see :mod:`rnpid_verify.audit`)."""
 
 from __future__ import annotations
 
@@ -11,14 +11,15 @@ import casadi as ca
 import numpy as np
 import sympy as sp
 
-from ...config import Config
-from ...derivations.codegen import to_arb
-from ...derivations.model import ArmModel, exact
-from ...derivations.quantities import symmetric_part
-from ...sim.closed_loop import PlantSwitches, build_closed_loop
-from ..boxes import point_balls
-from ..certify import Verification
-from ..rigorous_linalg import lambda_min_lower
+from .. import theorem1 as t1
+from ..config import Config
+from ..derivations.codegen import to_arb
+from ..derivations.model import ArmModel, exact
+from ..sim.closed_loop import PlantSwitches, build_closed_loop
+from ..verify.boxes import point_balls
+from ..verify.certify import Verification
+from ..verify.conditions import q33_template
+from ..verify.rigorous_linalg import lambda_min_lower
 from .fields import field_asymmetry, loop_integral
 from .lyapunov import (
     CONSTANT_KEYS,
@@ -385,12 +386,10 @@ def _h37(d: dict, ctx: AuditContext, T: np.ndarray, kv_factor: float) -> np.ndar
 
 
 def _q33(d: dict, ctx: AuditContext, T: np.ndarray, kv_factor: float) -> np.ndarray:
-    """The symmetric part of (33)'s left side minus its right side."""
+    """Q of (33) at the samples (:func:`rnpid_verify.theorem1.q33`), T_s = diag(T)."""
     st, n = ctx.setup, ctx.n
-    mu = st.constants["mu_bar"]
     Td = np.einsum("ki,ij->kij", T, np.eye(n))
-    A = (st.K_p + kv_factor * d["KvJ"] - mu * np.eye(n)) @ Td
-    return _sym(A) - st.alpha**2 * Td @ d["MJ"] @ Td
+    return t1.q33(st.K_p, d["KvJ"], Td, d["MJ"], st.constants["mu_bar"], st.alpha, kv_factor)
 
 
 def check_hessian(ctx: AuditContext) -> list[AuditFinding]:
@@ -489,20 +488,19 @@ def check_hessian(ctx: AuditContext) -> list[AuditFinding]:
     return out
 
 
-def _q33_sympy(ctx: AuditContext, kv_factor) -> sp.Matrix:
-    qt, st, n = ctx.verification.quantities, ctx.setup, ctx.n
-    g = ctx.config.gains()
-    Kp, Kv = (sp.Matrix([[exact(v) for v in row] for row in g[k]]) for k in ("K_p", "K_v"))
-    mu = sp.Rational(st.constants["mu_bar"])
-    KvJ = symmetric_part(qt.Jhat_invT * Kv * qt.Jhat_inv)
-    A = Kp + kv_factor * KvJ - mu * sp.eye(n)
-    T = sp.diag(*[exact(r) for r in st.s.rho])
-    return symmetric_part(A * T) - exact(st.alpha) ** 2 * T * qt.Jhat_invT_M_Jhat_inv * T
+def _q33_sympy(ctx: AuditContext) -> sp.Matrix:
+    """Q of (33) with the K_v term that (36) implies (κ = α), T_s = diag(ρ), as SymPy."""
+    st = ctx.setup
+    cfg = ctx.config.model_copy(update={"verify": ctx.config.verify.model_copy(
+        update={"kv_term_33": "alpha"})})
+    return q33_template(cfg, ctx.verification.quantities,
+                        sp.diag(*[exact(r) for r in st.s.rho]),
+                        sp.Rational(st.constants["mu_bar"]))
 
 
 def _rigorous_q33_at(ctx: AuditContext, q) -> float:
     """A rigorous lower bound of λ_min of the α-corrected (33) at q (ball arithmetic)."""
-    Qs = _q33_sympy(ctx, exact(ctx.setup.alpha))
+    Qs = _q33_sympy(ctx)
     n = ctx.n
     vals = to_arb(ctx.model.q, Qs)(*point_balls(q))
     rows = [[vals[i * n + j] for j in range(n)] for i in range(n)]
@@ -510,11 +508,11 @@ def _rigorous_q33_at(ctx: AuditContext, q) -> float:
 
 
 def _rigorous_q33_over_omega(ctx: AuditContext) -> float | None:
-    from ..branch_and_bound import inf_lambda_min
-    from ..enclosure import SymmetricMatrixFunction
+    from ..verify.branch_and_bound import inf_lambda_min
+    from ..verify.enclosure import SymmetricMatrixFunction
 
     v = ctx.config.verify
-    fn = SymmetricMatrixFunction(_q33_sympy(ctx, exact(ctx.setup.alpha)), ctx.model.q)
+    fn = SymmetricMatrixFunction(_q33_sympy(ctx), ctx.model.q)
     res = inf_lambda_min(fn, ctx.region, rel_tol=v.relative_tolerance, box_budget=v.box_budget,
                          samples=1024, seed=ctx.seed)
     return None if res.lower is None or not math.isfinite(res.lower) else float(res.lower)
@@ -1003,7 +1001,7 @@ def _check_U(ctx: AuditContext) -> tuple[AuditFinding, list[Counterexample]]:
 
 # --------------------------------------------------------------------------- simulations
 def _own_simulations(ctx: AuditContext) -> list:
-    from ...sim import SimOptions, simulate
+    from ..sim import SimOptions, simulate
 
     opts = SimOptions(t_final=SIM_T_FINAL)
     runs = [simulate(ctx.model, ctx.config, "rnpid", switches=PlantSwitches(saturation=False),

@@ -17,10 +17,12 @@ MAP_PARAMETERS = ("p", "K_p", "K_v", "K_I", "alpha", "eps_I", "rho", "eps", "m")
 class MapResult:
     """Conditions of Theorem 1 and Section 2.3 over a grid of two (or one) parameters.
 
-    Arrays have shape ``(len(y), len(x))`` (``(len(x),)`` for a slice). ``statuses`` maps an
-    equation label ("(33)", "(34)", ...) to an array of "HOLDS"/"FAILS"/"INCONCLUSIVE";
-    ``margins`` to float margins (NaN where none); ``binding`` holds the label of the
-    condition that decides each point (the failing or the smallest-margin one);
+    Arrays have shape ``(len(y), len(x))`` (``(len(x),)`` for a slice). ``statuses`` maps a
+    row id (a condition's stable id "28", "33", "34_damping", ..., or "22" and
+    "assumption_1") to an array of "HOLDS"/"FAILS"/"INCONCLUSIVE"; ``margins`` to float
+    margins (NaN where none); ``labels`` to the equation label shown to readers;
+    ``binding`` holds the id of the row that decides each point (the failing or the
+    smallest-margin one);
     ``certified`` is True only where every condition HOLDS with rigorous constants;
     ``p_max`` is the largest certifiable p per point (NaN where none exists), when p is a
     free quantity of the map.
@@ -40,3 +42,4 @@ class MapResult:
     config_p: float | None = None
     units: dict[str, str] = field(default_factory=dict)
     notes: str = ""
+    labels: dict[str, str] = field(default_factory=dict)

@@ -34,11 +34,12 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from ...config import Config
-from ...derivations.codegen import to_casadi
-from ...derivations.model import ArmModel
-from ...derivations.shaping import ShapingFunction
-from ...sim.closed_loop import PlantSwitches, build_closed_loop
+from .. import theorem1 as t1
+from ..config import Config
+from ..derivations.codegen import to_casadi
+from ..derivations.model import ArmModel
+from ..derivations.shaping import ShapingFunction
+from ..sim.closed_loop import PlantSwitches, build_closed_loop
 from .fields import gauss_legendre, one_form, split_segment_integral
 
 __all__ = ["LyapunovSetup", "build_lyapunov", "STATE_TERMS", "LIGHT_TERMS", "spectral_norm",
@@ -264,15 +265,18 @@ def build_lyapunov(config: Config, model: ArmModel, q_e: np.ndarray, constants: 
     U_disc = ca.dot(ca.mtimes(dJ, qd), KIPsi)
     qd_sq, s_sq = ca.dot(qd, qd), ca.dot(S, S)
     lhs40 = ca.dot(xdot, ca.mtimes(Ts, ca.mtimes(JhiT_M, qd)))
-    rhs40 = rho_bar * (c["p"] + spectral_norm(Jh.T)) * c["sup_norm_Jhat_invT_M"] * qd_sq
+    # The right sides of (41) and (40) are η's two terms with the norms at q.
+    rhs41, cross40 = t1.eta_terms(c["k_c"], c["p"], spectral_norm(Jhi), spectral_norm(Jh.T),
+                                  c["sup_norm_Jhat_invT_M"], rho_bar, eps_bar, math.sqrt(n))
+    rhs40 = cross40 * qd_sq
     lhs41 = ca.fabs(ca.dot(ca.mtimes(C, qd), ca.mtimes(Jhi, S)))
-    rhs41 = c["k_c"] * rho_bar * eps_bar * math.sqrt(n) * spectral_norm(Jhi)
     lam_Kp = float(np.linalg.eigvalsh((Kp + Kp.T) / 2).max())
-    cst = c["p"] * (lam_Kp + alpha * c["sup_lambda_max_Jhat_invT_Kv_Jhat_inv"] + c["mu_bar"])
-    eye = ca.DM.eye(n)
-    rhs42 = (-ca.dot(qd, ca.mtimes(Kv_ - alpha * c["eta"] * eye, qd))
-             - alpha * ca.dot(S, ca.mtimes(Kp_ - c["mu_bar"] * eye, S))
-             + cst * ca.sqrt(qd_sq) * ca.sqrt(s_sq))
+    cst = t1.coupling_42(c["p"], lam_Kp, alpha, c["sup_lambda_max_Jhat_invT_Kv_Jhat_inv"],
+                         c["mu_bar"])
+    (R11, _), (_, R22) = t1.r42_blocks(Kv_, Kp_, alpha, c["eta"], c["mu_bar"], cst,
+                                        ca.DM.eye(n))
+    rhs42 = t1.vdot_bound_42(ca.dot(qd, ca.mtimes(R11, qd)), ca.dot(S, ca.mtimes(R22, S)), cst,
+                             ca.sqrt(qd_sq), ca.sqrt(s_sq))
     # (24): M q̈ = −Cq̇ − K_vq̇ − Ĵᵀ(K_p s + Υ + K_IΨ), against the tool's closed loop.
     qdd24 = ca.solve(M, -ca.mtimes(C, qd) - ca.mtimes(Kv_, qd)
                      - ca.mtimes(Jh.T, F1 + KIPsi))

@@ -53,9 +53,9 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 
-from ...config import Config
-from ...derivations.model import ArmModel
-from ..certify import Verification
+from ..config import Config
+from ..derivations.model import ArmModel
+from ..verify.certify import Verification
 from .checks import AuditContext, run_checks
 from .result import (
     RIGOROUS,

@@ -1,4 +1,4 @@
-"""The records of the proof audit (:mod:`rnpid_verify.verify.audit`): frozen results that
+"""The records of the proof audit (:mod:`rnpid_verify.audit`): frozen results that
 carry their status, method, numbers and witness."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ from dataclasses import asdict, dataclass, field
 from enum import StrEnum
 from typing import Any
 
-from ...certificate import jsonable
+from ..certificate import jsonable
 
 __all__ = ["AuditStatus", "AuditFinding", "Counterexample", "AuditResult", "summary",
            "SYMBOLIC", "RIGOROUS", "SAMPLED"]

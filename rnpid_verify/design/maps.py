@@ -1,0 +1,1121 @@
+"""Feasibility maps: Theorem 1's conditions and Section 2.3's tuning conditions over grids
+of p, the gains and the shaping parameters.
+
+A map sweeps one or two of :data:`~.map_result.MAP_PARAMETERS` (see :mod:`.axes`). For every
+grid point it holds the status of every condition of the certificate (same ids, same
+formulas — :mod:`rnpid_verify.theorem1` — and the same soundness rules: HOLDS only with
+rigorous bounds, FAILS only when the condition fails with values attained in Ω), its margin
+(in the certificate's units), the binding condition and, when p is not an axis, the largest
+certifiable p.
+
+How each condition is decided at a grid point (the ``notes`` of a result repeat this with
+the counts of the points each test decided):
+
+* Constants that do not depend on the swept parameters are computed once per
+  configuration (:class:`MapContext`); those that do are recomputed per distinct value and
+  cached: μ̄ per ε of s (branch and bound), scaled exactly as 1/ρ with the ρ scale (s is
+  linear in ρ); λ̄ = sup λ_max(Ĵ⁻ᵀK_vĴ⁻¹) = k_v·λ̄(K̂_v); η from its parts
+  (:func:`~rnpid_verify.theorem1.eta_affine_in_p`: affine in p, linear in ρ̄, affine in ε̄).
+* (28)/(48) and (52)/(53): the certificate's quantities at q_e
+  (:func:`~rnpid_verify.verify.conditions.integral_levels`,
+  :func:`~rnpid_verify.theorem1.torque_matrix_52`) for K̂_I, scaled: s′_I ∝ 1/k_I, the
+  integral torque ∝ k_I·ε_I.
+* (34) and K_v − αηI > 0: for diagonal gains R of (42) splits into 2×2 blocks per axis
+  (:func:`~rnpid_verify.theorem1.r42_axis_margin`); for full gains a sufficient reduction
+  (λ_min of K̂) and a necessary test (Rayleigh quotients), the certificate's own
+  ``condition_34`` where they disagree.
+* The largest certifiable p: :func:`~rnpid_verify.theorem1.largest_p_34` per axis, with the
+  rigorous constants.
+* (33): :mod:`.refine33` for saturation with ``T_s_set = "decoupled"``; other readings call
+  the certificate's ``condition_33`` per distinct point (within ``exact_budget``).
+
+Every per-point formula is evaluated in :class:`~rnpid_verify.verify.interval.Interval`
+arithmetic (outward rounding), so float rounding never turns an undecided point into a
+decided one.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import sympy as sp
+from flint import arb
+
+from .. import theorem1 as t1
+from ..certificate import (
+    AssumptionResult,
+    ConditionResult,
+    ConstantBound,
+    ModelCheck,
+    Status,
+)
+from ..config import SHAPE_M_FACTOR, Config
+from ..derivations.model import ArmModel, exact
+from ..derivations.quantities import Quantities
+from ..errors import ConfigError
+from ..scaleout import Executor, SerialExecutor, config_key, process_cache, seed_process_cache
+from ..verify.boxes import Region
+from ..verify.branch_and_bound import inf_lambda_min, sup_lambda_max
+from ..verify.conditions import (
+    actuator_margin,
+    at_equilibrium,
+    ball,
+    ball_matrix,
+    condition_33,
+    condition_34,
+    integral_levels,
+    kv_factor_33,
+)
+from ..verify.enclosure import SymmetricMatrixFunction
+from ..verify.interval import Interval
+from ..verify.rigorous_linalg import lambda_max_upper, lambda_min_lower
+from ..verify.tolerances import MARGIN_FLOOR
+from .axes import (
+    ASSUMPTION,
+    CHECK_22,
+    UNITS,
+    Basis,
+    MapAxis,
+    MapSpec,
+    basis,
+    config_at,
+    depends,
+    label,
+    map_ids,
+)
+from .map_result import MapResult
+from .refine33 import Affine33, Shape33, ball_rows, exact_matrix, rayleigh, spread_picks
+
+__all__ = ["MapContext", "BBAnswer", "feasibility_map", "default_map_specs", "default_maps",
+           "DEFAULT_EXACT_BUDGET"]
+
+Progress = Callable[[float, str], None]
+
+# Default number of branch-and-bound runs a map may spend on points of (33) that the cheap
+# tests leave undecided (each run is a few seconds for a two-link arm).
+DEFAULT_EXACT_BUDGET = 2
+# Cap on the points of a full-matrix map decided one by one by the certificate's
+# condition_34 (about a millisecond each).
+_FULL_34_BUDGET = 5000
+_STATUS_DTYPE = "<U12"
+_DAMPING, _R34 = "34_damping", "34"
+
+
+# --- the per-process state of the heavy per-value computations -----------------------------
+@dataclass(frozen=True)
+class BBAnswer:
+    """A branch-and-bound answer shipped back from a task: rigorous bound, attained value,
+    witness."""
+
+    bound: float | None
+    attained: float | None
+    witness: tuple[float, ...] | None
+    message: str = ""
+
+
+class WorkerState:
+    """What a task needs to compute per-value constants of one configuration: the model,
+    its quantities, Ω and q_e (rebuilt once per process, see :func:`_worker_state`)."""
+
+    def __init__(self, config: Config, model: ArmModel, quantities: Quantities,
+                 region: Region, q_e: np.ndarray | None):
+        self.config, self.model, self.quantities, self.region = config, model, quantities, region
+        self.q_e = None if q_e is None else np.asarray(q_e, dtype=float)
+        self._shapes: dict = {}
+        v = config.verify
+        self.bb = dict(rel_tol=v.relative_tolerance, box_budget=v.box_budget,
+                       samples=max(256, 64 * v.multistart), seed=config.simulation.seed)
+
+    @classmethod
+    def build(cls, config: Config) -> WorkerState:
+        from ..derivations.model import build_model
+        from ..derivations.quantities import bound_quantities
+        from ..verify.assumptions import find_equilibrium
+        from ..verify.workspace import workspace_region
+
+        model = build_model(config)
+        quantities = bound_quantities(model)
+        region = workspace_region(config, model, quantities)
+        eq = find_equilibrium(model, region, config.task.x_d, config.verify.box_budget)
+        ok = math.isfinite(eq.radius) and eq.balls
+        return cls(config, model, quantities, region, eq.center if ok else None)
+
+    def engine(self, cfg: Config):
+        from ..verify.constants import ConstantsEngine
+
+        return ConstantsEngine(cfg, self.model, self.quantities, self.region, self.q_e)
+
+    def shape(self, K_v_hat: tuple, rho_hat: tuple) -> Shape33:
+        key = (K_v_hat, rho_hat)
+        if key not in self._shapes:
+            self._shapes[key] = Shape33(self.quantities, self.model.q, np.array(K_v_hat),
+                                        np.array(rho_hat))
+        return self._shapes[key]
+
+    def mu_bar(self, eps: tuple) -> ConstantBound:
+        return self.engine(_with_s(self.config, eps=eps)).mu_bar()
+
+    def lam_bar(self, K_v: tuple) -> ConstantBound:
+        return self.engine(_with_gain(self.config, "K_v", K_v)
+                           ).sup_lambda_max_Jhat_invT_Kv_Jhat_inv()
+
+    def g_sup(self, K_v: tuple, rho: tuple) -> BBAnswer:
+        res = sup_lambda_max(self.shape(K_v, rho).G_fn, self.region, **self.bb)
+        return BBAnswer(res.upper, float(res.lower), _tuple(res.witness), res.message)
+
+    def phi(self, K_v: tuple, rho: tuple, t: float) -> BBAnswer:
+        res = inf_lambda_min(self.shape(K_v, rho).W_minus(t), self.region, **self.bb)
+        return BBAnswer(res.lower, float(res.upper), _tuple(res.witness), res.message)
+
+    def exact33(self, K_p: tuple, K_v: tuple, rho: tuple, a: float, b: float, mu: float,
+                beta: float) -> BBAnswer:
+        """inf_Ω λ_min of aP̂ + bŴ − μ̄T̂ − βĜ (β = α²r) at one point."""
+        sh = self.shape(K_v, rho)
+        T = sp.diag(*[exact(x) for x in rho])
+        P, _, _, _ = t1.q33_parts(exact_matrix(np.array(K_p)), sp.zeros(T.rows), T,
+                                  sp.zeros(T.rows))
+        Q = t1.q33_combine(sp.Rational(float(a)) * P, sp.Rational(float(b)) * sh.W, T, sh.G,
+                           sp.Rational(float(mu)), sp.Rational(float(beta)))
+        res = inf_lambda_min(SymmetricMatrixFunction(Q, self.model.q), self.region, **self.bb)
+        return BBAnswer(res.lower, float(res.upper), _tuple(res.witness), res.message)
+
+    def cond33(self, cfg: Config, mu: ConstantBound) -> ConditionResult:
+        return condition_33(cfg, self.model, self.quantities, self.region, self.q_e, mu)
+
+
+_TASKS = ("mu_bar", "lam_bar", "g_sup", "phi", "exact33", "cond33")
+
+
+def _tuple(w) -> tuple[float, ...] | None:
+    return None if w is None else tuple(float(x) for x in np.asarray(w).ravel())
+
+
+def _worker_state(config: Config) -> WorkerState:
+    return process_cache(("rnpid-map-state", config_key(config)),
+                         lambda: WorkerState.build(config))
+
+
+def _map_task(config: Config, kind: str, payload: tuple):
+    """A task of a map sweep (top level, picklable): one per-value constant of ``config``."""
+    if kind not in _TASKS:
+        raise ValueError(f"unknown map task {kind!r}")
+    return getattr(_worker_state(config), kind)(*payload)
+
+
+def _with_s(config: Config, **update) -> Config:
+    ctrl = config.controller
+    return config.model_copy(update={"controller": ctrl.model_copy(
+        update={"s": ctrl.s.model_copy(update=update)})})
+
+
+def _with_gain(config: Config, name: str, K) -> Config:
+    K = tuple(tuple(float(x) for x in row) for row in np.asarray(K, dtype=float))
+    ctrl = config.controller
+    return config.model_copy(update={"controller": ctrl.model_copy(update={name: K})})
+
+
+# --- the map context ------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class MapContext:
+    """The gain-independent state of one configuration: the model, Ω, q_e, Assumption 1 and
+    the workspace constants (computed once), plus caches of the per-value constants.
+
+    Build it with :meth:`build` (Assumption 1 and the constants, as the certificate computes
+    them, without the conditions) or :meth:`from_verification` (reuses a certificate run,
+    including its conditions for the parts of a map that do not vary).
+    """
+
+    config: Config
+    model: ArmModel
+    checks: tuple[ModelCheck, ...]
+    quantities: Quantities
+    region: Region
+    equilibrium: object | None
+    assumptions: tuple[AssumptionResult, ...]
+    constants: dict[str, ConstantBound]
+    conditions: tuple[ConditionResult, ...] = ()
+    cache: dict = field(default_factory=dict, repr=False)
+
+    def __post_init__(self) -> None:
+        seed_process_cache(("rnpid-map-state", config_key(self.config)),
+                           WorkerState(self.config, self.model, self.quantities, self.region,
+                                       self.q_e))
+
+    # -- construction -----------------------------------------------------------------
+    @classmethod
+    def build(cls, config: Config, model: ArmModel | None = None,
+              checks: Sequence[ModelCheck] | None = None,
+              progress: Progress | None = None) -> MapContext:
+        from ..derivations.checks import model_checks
+        from ..derivations.model import build_model
+        from ..derivations.quantities import bound_quantities
+        from ..verify.certify import assumption_1, model_properties
+        from ..verify.constants import ConstantsEngine
+        from ..verify.workspace import workspace_region
+
+        say = progress or (lambda f, m: None)
+        say(0.0, "model")
+        model = model or build_model(config)
+        if checks is None:
+            checks = model_checks(model, list(zip(config.workspace.q_lower,
+                                                  config.workspace.q_upper)))
+        quantities = bound_quantities(model)
+        region = workspace_region(config, model, quantities)
+        say(0.1, "Assumption 1")
+        assumptions, eq = assumption_1(config, model, quantities, region)
+        singular = any(a.status is not Status.HOLDS for a in assumptions[:2])
+        if (eq.result.status is Status.FAILS and not eq.balls) or not math.isfinite(eq.radius) \
+                or singular:
+            return cls(config, model, tuple(checks), quantities, region, None,
+                       tuple(assumptions), {})
+        say(0.2, "workspace constants")
+        engine = ConstantsEngine(config, model, quantities, region, eq.center)
+        constants = engine.all(lambda m: say(0.5, f"constant {m}"))
+        assumptions.append(model_properties(list(checks), constants["lambda_min_M"],
+                                             config.arm.C_source))
+        ctx = cls(config, model, tuple(checks), quantities, region, eq, tuple(assumptions),
+                  constants)
+        ctx.cache["engine"] = engine
+        say(1.0, "map context ready")
+        return ctx
+
+    @classmethod
+    def from_verification(cls, config: Config, model: ArmModel, verification) -> MapContext:
+        """Reuse a :class:`~rnpid_verify.verify.certify.Verification` of ``config`` (its
+        constants, q_e, Assumption 1 and, for the conditions a map does not vary, its
+        conditions)."""
+        eq = verification.equilibrium
+        ready = eq is not None and math.isfinite(eq.radius) and bool(eq.balls) and all(
+            c.upper is not None for k, c in verification.constants.items()
+            if k in ("mu_bar", "eta"))
+        return cls(config, model, tuple(verification.model_checks), verification.quantities,
+                   verification.region, eq if ready else None,
+                   tuple(verification.assumptions),
+                   dict(verification.constants) if ready else {},
+                   tuple(verification.conditions))
+
+    # -- accessors ----------------------------------------------------------------------
+    @property
+    def ready(self) -> bool:
+        """Whether the constants exist (Ĵ, J nonsingular and q_e isolated in Ω)."""
+        return self.equilibrium is not None and bool(self.constants)
+
+    @property
+    def q_e(self) -> np.ndarray | None:
+        eq = self.equilibrium
+        return None if eq is None else np.asarray(eq.center, dtype=float)
+
+    @property
+    def basis(self) -> Basis:
+        if "basis" not in self.cache:
+            self.cache["basis"] = basis(self.config)
+        return self.cache["basis"]
+
+    def engine(self):
+        if "engine" not in self.cache:
+            from ..verify.constants import ConstantsEngine
+
+            eng = ConstantsEngine(self.config, self.model, self.quantities, self.region,
+                                  self.q_e)
+            eng.cache.update(self.constants)
+            self.cache["engine"] = eng
+        return self.cache["engine"]
+
+    def config_at(self, **values: float) -> Config:
+        return config_at(self.config, **values)
+
+    @property
+    def p_config(self) -> ConstantBound:
+        """p as the certificate uses it (given, or the derived bound of sup ‖J − Ĵ‖)."""
+        return self.constants["p"]
+
+    def p_derived(self) -> ConstantBound:
+        if "p_derived" in self.constants:
+            return self.constants["p_derived"]
+        if self.config.estimate.p == "derive":
+            return self.constants["p"]
+        return self.engine().get("p_derived")
+
+    def g_hat_sup(self) -> list[float | None] | None:
+        """sup_Ω |ĝ_i| per joint for (53) (None unless the law compensates gravity)."""
+        if self.config.controller.law != "rnpid_gravity":
+            return None
+        eng = self.engine()
+        if getattr(eng, "g_hat_per_joint", None) is None:
+            eng.sup_abs_g_hat()
+        return list(eng.g_hat_per_joint)
+
+    def condition(self, condition_id: str) -> ConditionResult | None:
+        return next((c for c in self.conditions if c.id == condition_id), None)
+
+    def assumption_status(self) -> Status:
+        st = [a.status for a in self.assumptions]
+        if any(s is Status.FAILS for s in st):
+            return Status.FAILS
+        return Status.HOLDS if st and all(s is Status.HOLDS for s in st) else \
+            Status.INCONCLUSIVE
+
+    def run(self, executor: Executor, kind: str, payloads: list[tuple],
+            progress: Progress | None = None) -> list:
+        """Per-value constants through ``executor``, cached here by (kind, payload)."""
+        store = self.cache.setdefault("values", {})
+        todo = [p for p in dict.fromkeys(payloads) if (kind, p) not in store]
+        if todo:
+            say = progress or (lambda f, m: None)
+            results = executor.map(_map_task, [(self.config, kind, p) for p in todo],
+                                   progress=lambda d, t: say(d / t, f"{kind} {d}/{t}"))
+            for p, r in zip(todo, results):
+                store[(kind, p)] = r
+        return [store[(kind, p)] for p in payloads]
+
+
+# --- the evaluation of a map ----------------------------------------------------------------
+def _status_array(holds: np.ndarray, fails: np.ndarray) -> np.ndarray:
+    out = np.full(holds.shape, Status.INCONCLUSIVE.value, dtype=_STATUS_DTYPE)
+    both = holds & fails  # cannot happen when the bounds are sound; stay silent if it does
+    out[fails & ~both] = Status.FAILS.value
+    out[holds & ~both] = Status.HOLDS.value
+    return out
+
+
+def _broadcast_result(res: ConditionResult, shape) -> tuple[np.ndarray, np.ndarray]:
+    st = np.full(shape, res.status.value, dtype=_STATUS_DTYPE)
+    m = np.full(shape, np.nan if res.margin is None else float(res.margin))
+    return st, m
+
+
+def _at(x, shape, idx) -> float:
+    """Element ``idx`` of an array that broadcasts to ``shape``."""
+    return float(np.broadcast_to(np.asarray(x, dtype=float), shape)[idx])
+
+
+def _const(c: ConstantBound, side: str) -> Interval:
+    """The rigorous upper bound (``side="upper"``) or the attained value of a constant as a
+    point interval; NaN when it is missing."""
+    v = getattr(c, side)
+    return Interval(np.nan if v is None or not math.isfinite(v) else float(v))
+
+
+@dataclass
+class _Grid:
+    shape: tuple
+    values: dict            # param -> float array of the grid shape (swept) or float
+    swept: tuple[str, ...]
+
+
+class _Evaluation:
+    def __init__(self, ctx: MapContext, spec: MapSpec, executor: Executor, exact_budget: int,
+                 progress: Progress | None):
+        self.ctx, self.spec, self.executor = ctx, spec, executor
+        self.budget = int(exact_budget)
+        self.say = progress or (lambda f, m: None)
+        self.cfg = ctx.config
+        self.basis = ctx.basis
+        self.notes: list[str] = []
+        self.grid = self._grid()
+        self.ids = map_ids(self.cfg, self.grid.swept)
+        self.statuses: dict[str, np.ndarray] = {}
+        self.margins: dict[str, np.ndarray] = {}
+        self.scales: dict[str, np.ndarray] = {}
+
+    # -- the grid ------------------------------------------------------------------------
+    def _grid(self) -> _Grid:
+        spec, b = self.spec, self.basis
+        xs = spec.x.values
+        if spec.y is None:
+            shape = (len(xs),)
+            arrays = {spec.x.param: xs.copy()}
+        else:
+            X, Y = np.meshgrid(xs, spec.y.values)
+            shape = X.shape
+            arrays = {spec.x.param: X, spec.y.param: Y}
+        values: dict = {}
+        for name in UNITS:
+            if name in arrays:
+                values[name] = arrays[name]
+            elif name == "p":
+                values[name] = None
+            else:
+                values[name] = b.design(name)
+        swept = tuple(arrays)
+        if "eps_I" in swept and not math.isfinite(b.v0["eps_I"]):
+            self.notes.append("ε_I is infinite in the configuration: the map sweeps a common "
+                              "finite ε_I on every axis.")
+        return _Grid(shape, values, swept)
+
+    def full(self, name) -> np.ndarray:
+        v = self.grid.values[name]
+        return np.broadcast_to(np.asarray(v, dtype=float), self.grid.shape)
+
+    def varies(self, row: str) -> bool:
+        return bool(depends(row) & set(self.grid.swept))
+
+    def set(self, row, holds, fails, margin, scale=None) -> None:
+        shape = self.grid.shape
+        holds = np.broadcast_to(np.asarray(holds, bool), shape)
+        fails = np.broadcast_to(np.asarray(fails, bool), shape)
+        self.statuses[row] = _status_array(holds, fails)
+        self.margins[row] = np.array(np.broadcast_to(np.asarray(margin, float), shape))
+        if scale is not None:
+            self.scales[row] = np.broadcast_to(np.asarray(scale, float), shape)
+
+    def reuse(self, row: str) -> bool:
+        """A condition that the map does not vary: the certificate's own result."""
+        if self.varies(row):
+            return False
+        res = self.ctx.condition(row)
+        if res is None:
+            return False
+        self.statuses[row], self.margins[row] = _broadcast_result(res, self.grid.shape)
+        return True
+
+    # -- run ---------------------------------------------------------------------------------
+    def run(self) -> MapResult:
+        # Interval end points may overflow to ±inf or meet 0·inf: they then read as
+        # "unknown" (the tests compare with > and <, which are False for NaN).
+        with np.errstate(all="ignore"):
+            return self._run()
+
+    def _run(self) -> MapResult:
+        shape = self.grid.shape
+        a_st = self.ctx.assumption_status()
+        self.statuses[ASSUMPTION] = np.full(shape, a_st.value, dtype=_STATUS_DTYPE)
+        self.margins[ASSUMPTION] = np.full(shape, np.nan)
+        p_max = None
+        if not self.ctx.ready:
+            self.notes.append("the workspace constants were not computed (Ĵ or J is not "
+                              "proved nonsingular on Ω, or q_e is not isolated): every "
+                              "condition is INCONCLUSIVE.")
+            for row in self.ids:
+                if row != ASSUMPTION:
+                    self.set(row, False, False, np.nan)
+            if "p" not in self.grid.swept:
+                p_max = np.full(shape, np.nan)
+        else:
+            self.say(0.02, "integral action (28)/(48), actuator margin (52)/(53)")
+            self._integral_conditions()
+            self._condition_22()
+            self._condition_32()
+            self.say(0.1, "constants per value")
+            cst = self._constants()
+            self.say(0.3, "(34)")
+            p_star = self._condition_34(cst)
+            self.say(0.4, "(33)")
+            self._condition_33(cst)
+            if "p" not in self.grid.swept:
+                ok33 = self.statuses["33"] == Status.HOLDS.value
+                p_max = np.where(ok33 & np.isfinite(p_star) & (p_star > 0), p_star, np.nan)
+        self.say(0.95, "binding conditions")
+        return self._result(p_max)
+
+    # -- (28)/(48), (52)/(53) -----------------------------------------------------------------
+    def _integral_vectors(self):
+        """|s′_I,i| for K̂_I per integral condition, and the integral torque per joint for
+        K̂_I and ε̂_I (both scale: s′_I ∝ 1/k_I, the torque ∝ k_I·ε_I)."""
+        ctx = self.ctx
+        if "integral" in ctx.cache:
+            return ctx.cache["integral"]
+        cfg, model = self.cfg, ctx.model
+        balls = ctx.equilibrium.balls
+        K_hat = self.basis.K_hat["K_I"]
+        levels = {sid: [Interval.ball(v).widen() for v in
+                        integral_levels(cfg, model, balls, sid, K_I=K_hat)]
+                  for sid in ("28", "48_49", "48_50") if sid in self.ids}
+        J, _ = at_equilibrium(model, balls)
+        A = t1.torque_matrix_52(J, ball_matrix(K_hat),
+                                cfg.verify.actuator_margin_form == "worst_case")
+        s_I = cfg.shaping("s_I")
+        pi_hat = [t1.pi_54(ball(s_I["rho"][j]), ball(self.basis.v_hat["eps_I"][j]))
+                  for j in range(cfg.n)]
+        used = [Interval.ball(u).widen() for u in t1.integral_torque(A, pi_hat)]
+        out = (levels, used, ctx.g_hat_sup())
+        ctx.cache["integral"] = out
+        return out
+
+    def _integral_conditions(self) -> None:
+        cfg, n = self.cfg, self.cfg.n
+        rows = [r for r in self.ids if r in ("28", "48_49", "48_50", "52", "53")]
+        todo = [r for r in rows if not self.reuse(r)]
+        if not todo:
+            return
+        levels, used, g_hat = self._integral_vectors()
+        kI, eI = Interval.config(self.full("K_I")), Interval.config(self.full("eps_I"))
+        s_I = cfg.shaping("s_I")
+        eps_hat = self.basis.v_hat["eps_I"]
+        inf_eps = not math.isfinite(self.basis.v0["eps_I"]) and "eps_I" not in self.grid.swept
+        for row in todo:
+            if row in ("28", "48_49", "48_50"):
+                if inf_eps:
+                    self.set(row, True, False, np.nan)
+                    continue
+                margins, bounds = [], []
+                for i in range(n):
+                    bound = t1.integral_bound(Interval.config(s_I["m"][i]),
+                                              Interval.config(eps_hat[i]) * eI)
+                    margins.append(bound - levels[row][i] / kI)
+                    bounds.append(bound.hi)
+                m_lo = np.min(np.stack([m.lo for m in margins]), axis=0)
+                m_hi = np.min(np.stack([m.hi for m in margins]), axis=0)
+                bmax = np.max(np.stack(bounds), axis=0)
+                holds = m_lo > MARGIN_FLOOR * np.maximum(1.0, bmax)
+                self.set(row, holds, m_hi < 0, m_lo, scale=bmax)
+            else:
+                tau = cfg.vector(cfg.controller.tau_max)
+                delta = cfg.vector(cfg.verify.delta)
+                if inf_eps:
+                    res = actuator_margin(cfg, self.ctx.model, self.ctx.equilibrium.balls,
+                                          g_hat_sup=g_hat)
+                    self.statuses[row], self.margins[row] = _broadcast_result(
+                        res, self.grid.shape)
+                    continue
+                lo_parts, hi_parts = [], []
+                for i in range(n):
+                    torque = used[i] * kI * eI
+                    gh = None if g_hat is None else Interval(
+                        np.inf if g_hat[i] is None else g_hat[i])
+                    lo_parts.append(t1.actuator_margin(Interval.config(tau[i]), torque,
+                                                       Interval.config(delta[i]), gh).lo)
+                    hi_parts.append(t1.actuator_margin(Interval.config(tau[i]), torque,
+                                                       Interval.config(delta[i])).hi)
+                m_lo = np.min(np.stack(lo_parts), axis=0)
+                m_hi = np.min(np.stack(hi_parts), axis=0)
+                holds = m_lo > MARGIN_FLOOR * float(np.max(tau))
+                self.set(row, holds, m_hi < 0, m_lo, scale=float(np.max(tau)))
+
+    # -- (22), (32) --------------------------------------------------------------------------
+    def _condition_22(self) -> None:
+        if CHECK_22 not in self.ids:
+            return
+        cfg = self.cfg
+        s = cfg.shaping("s")
+        factor = SHAPE_M_FACTOR[s["shape"]]
+        r, mm = self.full("rho"), self.full("m")
+        rho_hat, m_hat = self.basis.v_hat["rho"], self.basis.v_hat["m"]
+        if "m" not in self.grid.swept and cfg.controller.s.m is not None:
+            m_hat, mm = s["m"] / max(s["m"]), np.full(self.grid.shape, max(s["m"]))
+        margins = [(factor * r * rho_hat[i] - mm * m_hat[i]) for i in range(cfg.n)]
+        margin = np.min(np.stack(margins), axis=0)
+        top = factor * r * rho_hat.max()
+        ok = margin >= -1e-12 * top
+        self.set(CHECK_22, ok, ~ok, margin, scale=top)
+
+    def _condition_32(self) -> None:
+        if "32" not in self.ids or self.reuse("32"):
+            return
+        derived = self.ctx.p_derived()
+        p = self.full("p") if "p" in self.grid.swept else np.full(self.grid.shape,
+                                                                  float(self.cfg.estimate.p))
+        up = np.nan if derived.upper is None else derived.upper
+        lo = np.nan if derived.lower is None else derived.lower
+        self.set("32", t1.margin_32(p, up) >= 0, t1.margin_32(p, lo) < 0,
+                 t1.margin_32(p, up), scale=p)
+
+    # -- per-point constants ------------------------------------------------------------------
+    def _constants(self) -> dict:
+        ctx, cfg, b = self.ctx, self.cfg, self.basis
+        c = ctx.constants
+        shape = self.grid.shape
+        r, e = self.full("rho"), self.full("eps")
+        r0 = b.v0["rho"]
+        # μ̄ per ε (branch and bound per distinct value), times r0/r (s is linear in ρ)
+        if "eps" in self.grid.swept:
+            uniq = np.unique(e)
+            payloads = [(tuple(float(u * x) for x in b.v_hat["eps"]),) for u in uniq]
+            base_eps = tuple(float(x) for x in cfg.shaping("s")["eps"])
+            need = [p for p in payloads if p[0] != base_eps]
+            got = dict(zip(need, ctx.run(self.executor, "mu_bar", need,
+                                         lambda f, m: self.say(0.1 + 0.15 * f, m))))
+            res = [c["mu_bar"] if p[0] == base_eps else got[p] for p in payloads]
+            idx = np.searchsorted(uniq, e)
+            mu_u = np.array([np.nan if m.upper is None else m.upper for m in res])[idx]
+            mu_l = np.array([np.nan if m.lower is None else m.lower for m in res])[idx]
+            self.notes.append(f"μ̄ by branch and bound for {len(uniq)} value(s) of ε "
+                              f"({len(need)} new).")
+        else:
+            mu_u = np.full(shape, np.nan if c["mu_bar"].upper is None else c["mu_bar"].upper)
+            mu_l = np.full(shape, np.nan if c["mu_bar"].lower is None else c["mu_bar"].lower)
+        rr = Interval(r0) / Interval(r) if "rho" in self.grid.swept else Interval(1.0)
+        mu_U, mu_L = Interval(mu_u) * rr, Interval(mu_l) * rr
+        # λ̄ = k_v·λ̄(K̂_v)
+        kv = self.full("K_v")
+        if b.structure["K_v"] == "scalar":
+            lb = c["sup_lambda_max_Jhat_invT_Kv_Jhat_inv"]
+            k0 = Interval.config(b.k0["K_v"])
+            lam1_U = Interval((_const(lb, "upper") / k0).hi)
+            lam1_L = Interval((_const(lb, "lower") / k0).lo)
+        else:
+            (lb,) = ctx.run(self.executor, "lam_bar",
+                            [(tuple(tuple(float(x) for x in row) for row in b.K_hat["K_v"]),)])
+            lam1_U, lam1_L = _const(lb, "upper"), _const(lb, "lower")
+        lam_U, lam_L = lam1_U * Interval.config(kv), lam1_L * Interval.config(kv)
+        # p and η = η₀ + η₁p (theorem1), with ρ̄ = r, ε̄ = e
+        if "p" in self.grid.swept:
+            p_U = p_L = Interval(self.full("p"))
+        else:
+            p_U, p_L = _const(c["p"], "upper"), _const(c["p"], "lower")
+        sqrt_n = Interval.ball(arb(cfg.n).sqrt())
+        rbar, ebar = Interval.config(r), Interval.config(e)
+
+        def eta01(side):
+            kc, ji, jt, jm = (_const(c[k], side) for k in (
+                "k_c", "sup_norm_Jhat_inv", "sup_norm_Jhat_T", "sup_norm_Jhat_invT_M"))
+            return t1.eta_affine_in_p(kc, ji, jt, jm, rbar, ebar, sqrt_n)
+
+        e0_U, e1_U = eta01("upper")
+        e0_L, e1_L = eta01("lower")
+        return dict(mu_U=mu_U, mu_L=mu_L, lam_U=lam_U, lam_L=lam_L, p_U=p_U, p_L=p_L,
+                    eta_U=e0_U + e1_U * p_U, eta_L=e0_L + e1_L * p_L, e0_U=e0_U, e1_U=e1_U)
+
+    # -- (34) -----------------------------------------------------------------------------------
+    def _gains(self, name: str, axes: int) -> list[Interval]:
+        """Per-axis gain intervals k·K̂_ii (diagonal structure; with scalar K_p and K_v
+        every axis is alike and one is computed)."""
+        K_hat = self.basis.K_hat[name]
+        k = Interval.config(self.full(name))
+        return [k * Interval.config(K_hat[i, i]) for i in range(axes)]
+
+    def _condition_34(self, cst) -> np.ndarray:
+        shape = self.grid.shape
+        need = [row for row in (_DAMPING, _R34) if not self.reuse(row)]
+        al = Interval.config(self.full("alpha"))
+        a = self.full("K_p")
+        full = "full" in (self.basis.structure["K_p"], self.basis.structure["K_v"])
+        if not full:
+            alike = self.basis.structure["K_p"] == self.basis.structure["K_v"] == "scalar"
+            axes = 1 if alike else self.cfg.n
+            kp, kv = self._gains("K_p", axes), self._gains("K_v", axes)
+            lamKp = Interval.maximum(kp)
+        else:
+            Kp_hat, Kv_hat = self.basis.K_hat["K_p"], self.basis.K_hat["K_v"]
+            kpl = Interval.config(float(lambda_min_lower(ball_rows(Kp_hat)))).lo
+            kvl = Interval.config(float(lambda_min_lower(ball_rows(Kv_hat)))).lo
+            kpu = Interval.config(float(lambda_max_upper(ball_rows(Kp_hat)))).hi
+            kp = [Interval.config(a) * Interval(kpl)]
+            kv = [Interval.config(self.full("K_v")) * Interval(kvl)]
+            lamKp = Interval.config(a) * Interval(kpu)
+        n_ax = len(kp)
+
+        def blocks(side):
+            mu, lam, p, eta = (cst[f"mu_{side}"], cst[f"lam_{side}"], cst[f"p_{side}"],
+                               cst[f"eta_{side}"])
+            c = t1.coupling_42(p, lamKp, al, lam, mu)
+            Kd = [t1.damping_34(kv[i], al, eta, 1) for i in range(n_ax)]
+            margin = [t1.r42_axis_margin(kv[i], kp[i], al, eta, mu, c) for i in range(n_ax)]
+            S = [t1.schur_34(kp[i], mu, al, c, Kd[i].recip(), 1) for i in range(n_ax)]
+            return Kd, c, margin, S
+
+        Kd_U, c_U, lm_U, _ = blocks("U")
+        Kd_L, _, _, S_L = blocks("L")
+        kd_lo = np.min(np.stack(np.broadcast_arrays(*[k.lo for k in Kd_U])), axis=0)
+        lm_lo = np.min(np.stack(np.broadcast_arrays(*[x.lo for x in lm_U])), axis=0)
+        kd_fail = np.any(np.stack(np.broadcast_arrays(*[k.hi <= 0 for k in Kd_L])), axis=0)
+        s_fail = np.any(np.stack(np.broadcast_arrays(*[(Kd_L[i].lo > 0) & (S_L[i].hi <= 0)
+                                                      for i in range(n_ax)])), axis=0)
+        kvmax = np.max(np.stack(np.broadcast_arrays(*[k.hi for k in kv])), axis=0)
+        kpmax = lamKp.hi
+        if full:
+            kd_fail, s_fail = self._necessary_34_full(cst, al, kd_fail, s_fail)
+        scale34 = 0.5 * (np.abs(kvmax) + np.abs((al * kpmax).hi)) + 0.5 * np.abs(c_U.hi)
+        if _DAMPING in need:
+            self.set(_DAMPING, kd_lo > 0, kd_fail & ~(kd_lo > 0), kd_lo, scale=kvmax)
+        if _R34 in need:
+            holds = (lm_lo > 0) & (kd_lo > 0)
+            self.set(_R34, holds, (kd_fail | s_fail) & ~holds, lm_lo, scale=scale34)
+            if full:
+                self._exact_34_full(cst)
+        # largest certifiable p per axis (rigorous constants), where it exists
+        mu, lam = cst["mu_U"], cst["lam_U"]
+        roots = []
+        for i in range(n_ax):
+            root = t1.largest_p_34(kv[i], kp[i], al, cst["e0_U"], cst["e1_U"], lamKp, lam, mu)
+            ok = ((kp[i] - mu).lo > 0) & (t1.damping_34(kv[i], al, cst["e0_U"], 1).lo > 0) \
+                & (cst["e1_U"].lo >= 0)
+            roots.append(np.where(ok, root.lo, np.nan))
+        p_star = np.min(np.stack(np.broadcast_arrays(*roots)), axis=0)
+        return np.broadcast_to(p_star, shape)
+
+    def _necessary_34_full(self, cst, al, kd_fail, s_fail):
+        """Full gains: (34) fails if a unit u (eigenvectors of K̂_p, K̂_v) gives a 2×2 form
+        [[2(uᵀK_vu − αη), c], [c, 2α(uᵀK_pu − μ̄)]] that is not positive definite (then
+        yᵀRy ≤ 0 for y = [xu; zu]); K_v − αηI > 0 fails if uᵀK_vu ≤ αη."""
+        Kp_hat, Kv_hat = self.basis.K_hat["K_p"], self.basis.K_hat["K_v"]
+        a, b = Interval.config(self.full("K_p")), Interval.config(self.full("K_v"))
+        top = np.linalg.eigh(Kp_hat)[1][:, -1]
+        lam_kp_lo = Interval.ball(rayleigh(Kp_hat.tolist(), top)).widen().lo  # ≤ λ_max(K̂_p)
+        us = list(np.linalg.eigh(Kp_hat)[1].T) + list(np.linalg.eigh(Kv_hat)[1].T)
+        mu, lam, p, eta = cst["mu_L"], cst["lam_L"], cst["p_L"], cst["eta_L"]
+        c = t1.coupling_42(p, a * Interval(lam_kp_lo), al, lam, mu)
+        for u in us:
+            up = Interval.ball(rayleigh(Kp_hat.tolist(), u)).widen()
+            uv = Interval.ball(rayleigh(Kv_hat.tolist(), u)).widen()
+            Kd = t1.damping_34(b * uv, al, eta, 1)
+            S = t1.schur_34(a * up, mu, al, c, Kd.recip(), 1)
+            kd_fail = kd_fail | (Kd.hi <= 0)
+            s_fail = s_fail | ((a * up - mu).hi <= 0) | ((Kd.lo > 0) & (S.hi <= 0))
+        return kd_fail, s_fail
+
+    def _exact_34_full(self, cst) -> None:
+        """Undecided points of a full-gain map: the certificate's condition_34 per point."""
+        st = self.statuses[_R34]
+        und = np.argwhere(st == Status.INCONCLUSIVE.value)
+        if und.size == 0:
+            return
+        c = self.ctx.constants
+        done = 0
+        for idx in und[:_FULL_34_BUDGET]:
+            idx = tuple(idx)
+            vals = {k: float(self.full(k)[idx]) for k in self.grid.swept}
+            try:
+                cfg = config_at(self.cfg, **vals)
+            except ConfigError:  # e.g. m beyond Definition 1's bound: (22) fails there
+                continue
+            consts = dict(c)
+            for name, side_u, side_l in (("mu_bar", "mu_U", "mu_L"),
+                                         ("sup_lambda_max_Jhat_invT_Kv_Jhat_inv", "lam_U",
+                                          "lam_L"), ("eta", "eta_U", "eta_L"),
+                                         ("p", "p_U", "p_L")):
+                consts[name] = ConstantBound(_at(cst[side_u].hi, self.grid.shape, idx),
+                                             _at(cst[side_l].lo, self.grid.shape, idx), None,
+                                             "map", True)
+            for r in condition_34(cfg, consts):
+                self.statuses[r.id][idx] = r.status.value
+                if r.margin is not None:
+                    self.margins[r.id][idx] = r.margin
+            done += 1
+        self.notes.append(f"(34) with full gain matrices: {done} points decided by the "
+                          f"certificate's condition_34 (Lemma A1 on R in ball arithmetic); "
+                          f"{max(0, len(und) - done)} left INCONCLUSIVE.")
+
+    # -- (33) -----------------------------------------------------------------------------------
+    def _condition_33(self, cst) -> None:
+        if self.reuse("33"):
+            self.notes.append("(33) does not vary over this map: the certificate's result.")
+            return
+        cfg = self.cfg
+        s = cfg.shaping("s")
+        if cfg.verify.T_s_set == "decoupled" and s["shape"] == "saturation":
+            self._affine_33(cst)
+        else:
+            self._generic_33(cst)
+
+    def affine33(self) -> Affine33:
+        ctx, b = self.ctx, self.basis
+        key = ("affine33", b.K_hat["K_p"].tobytes(), b.K_hat["K_v"].tobytes(),
+               b.v_hat["rho"].tobytes())
+        if key not in ctx.cache:
+            state = _worker_state(ctx.config)
+            shape = state.shape(tuple(tuple(float(x) for x in row) for row in b.K_hat["K_v"]),
+                                tuple(float(x) for x in b.v_hat["rho"]))
+            ctx.cache[key] = Affine33(
+                lambda kind, payloads: ctx.run(self.executor, kind, payloads), shape,
+                ctx.region, b.K_hat["K_p"], b.K_hat["K_v"], b.v_hat["rho"],
+                ctx.constants["sup_norm_Jhat_T"].upper,
+                (ctx.constants["lambda_min_M"].lower or 0.0) > 0)
+        aff = ctx.cache[key]
+        aff.run = lambda kind, payloads: ctx.run(self.executor, kind, payloads)
+        return aff
+
+    def _affine_33(self, cst) -> None:
+        shape = self.grid.shape
+        aff = self.affine33()
+        kappa = float(kv_factor_33(self.cfg))
+        a, b, r = self.full("K_p"), self.full("K_v"), self.full("rho")
+        al = self.full("alpha")
+        beta = Interval.config(al).sq() * Interval.config(r)             # α²r
+        b_iv = Interval.config(b) * Interval.config(kappa)                # κb
+        t_iv = beta / b_iv
+        t = np.broadcast_to(t_iv.hi, shape)   # where φ is bounded below (φ non-increasing)
+        tpos = t[np.isfinite(t) & (t > 0)]
+        if tpos.size:
+            ts = np.geomspace(tpos.min(), tpos.max(), 12) if tpos.max() > tpos.min() else \
+                tpos[:1]
+            combos = []
+            if not aff.scalar:
+                for ai, bi in itertools.product(np.quantile(a, [0.1, 0.5, 0.9]),
+                                                np.quantile(b * kappa, [0.1, 0.5, 0.9])):
+                    combos.append((ai, bi, float(np.nanmedian(cst["mu_U"].hi)),
+                                   float(np.median(tpos))))
+            aff.add_sample_witnesses(np.r_[0.0, ts], combos)
+        mu_U, mu_L = cst["mu_U"], cst["mu_L"]
+        rr = Interval.config(r)
+        a_iv = Interval.config(a)
+        Z, W, _ = aff.samples()
+        w_max = float(np.max(np.abs(W))) if W.size else 0.0
+        scale = (rr * (a_iv * float(np.max(np.abs(aff.P))) + b_iv * w_max + mu_U)).hi
+
+        def evaluate():
+            lo, up = aff.bounds(a_iv, b_iv, mu_U, mu_L, t_iv)
+            m_lo = np.array(np.broadcast_to((rr * Interval(lo)).lo, shape))
+            m_up = np.broadcast_to((rr * Interval(up)).hi, shape)
+            holds = np.array(m_lo > MARGIN_FLOOR * np.maximum(1.0, scale))
+            return m_lo, np.broadcast_to(holds, shape).copy(), np.array(m_up < 0)
+
+        m_lo, holds, fails = evaluate()
+        cheap = (int(holds.sum()), int(fails.sum()))
+        runs_before = aff.runs
+        budget = self.budget
+        # refinement: branch and bound of φ at the t of undecided points
+        while budget > 0:
+            und = ~holds & ~fails
+            if not und.any():
+                break
+            cand = np.unique(t[und])
+            cand = cand[np.isfinite(cand)]
+            cand = np.array([x for x in cand if float(x) not in aff.points])
+            if cand.size == 0:
+                break
+            k = min(budget, max(1, self.executor.workers))
+            pick = spread_picks(cand, np.array(sorted(aff.points)), k)
+            self.say(0.5, f"(33): branch and bound of φ at {len(pick)} value(s) of t")
+            aff.add_phi(pick)
+            budget -= len(pick)
+            m_lo, holds, fails = evaluate()
+        refined = aff.runs - runs_before
+        exact_pts = 0
+        if budget > 0 and not aff.scalar:
+            und = np.argwhere(~holds & ~fails)
+            if und.size:
+                exact_pts = self._exact_33_points(aff, und[:budget], cst, a, b * kappa, r, al,
+                                                  holds, fails, m_lo, scale)
+        self.set("33", holds, fails, m_lo, scale=scale)
+        n_und = int((~holds & ~fails).sum())
+        form = ("exact when K̂_p = I and ρ̂ = 1 (here: yes)" if aff.scalar else
+                "a sufficient split (Weyl) since aP̂ − μ̄T̂ is not a multiple of I")
+        self.notes.append(
+            f"(33) (saturation, decoupled T_s): inf_Ω λ_min(Q) ≥ r[λ_min(aP̂ − μ̄T̂) + "
+            f"κb·φ(α²r/κb)], {form}; φ bounded below by φ(0) ≥ "
+            f"{aff.points.get(0.0, float('nan')):.6g}, sup λ_max(Ĝ) ≤ {aff.g_up.hi:.6g} "
+            f"(Weyl) and branch-and-bound values of φ at {len(aff.points) - 1} t (chords, "
+            f"φ concave); above by {len(aff.witnesses)} witness pairs (q, v) in Ω. Cheap tests "
+            f"decided {cheap[0]} HOLDS and {cheap[1]} FAILS of {holds.size} points; "
+            f"{refined} branch-and-bound run(s) of φ"
+            + (f" and {exact_pts} exact point run(s)" if exact_pts else "")
+            + f" this map; {n_und} point(s) left INCONCLUSIVE.")
+
+    def _exact_33_points(self, aff: Affine33, idxs, cst, a, b, r, al, holds, fails, m_lo,
+                         scale) -> int:
+        """Branch and bound of Q itself at single points (non-scalar K̂_p or ρ̂): HOLDS with
+        the rigorous μ̄ and the largest α²r of the point; FAILS when, at the branch and
+        bound's witness, a Rayleigh quotient with the attained μ̄ and the smallest α²r is
+        proved negative. ``b`` is κ·K_v scale."""
+        shape = self.grid.shape
+        payloads, keys = [], []
+        for idx in idxs:
+            idx = tuple(idx)
+            beta = Interval.config(float(al[idx])).sq() * Interval.config(float(r[idx]))
+            payloads.append((aff.key_p, aff.key_v, aff.key_r, float(a[idx]), float(b[idx]),
+                             _at(cst["mu_U"].hi, shape, idx), float(beta.hi)))
+            keys.append((idx, beta))
+        res = self.ctx.run(self.executor, "exact33", payloads)
+        for (idx, beta), rr_, pay in zip(keys, res, payloads):
+            rr = Interval.config(float(r[idx]))
+            if rr_.bound is not None:
+                lo = float((rr * Interval(rr_.bound)).lo)
+                if lo > MARGIN_FLOOR * max(1.0, float(np.broadcast_to(scale, shape)[idx])):
+                    holds[idx] = True
+                    m_lo[idx] = max(m_lo[idx], lo)
+                    continue
+            if rr_.witness is None:
+                continue
+            z = np.asarray(rr_.witness)
+            mu_lo = _at(cst["mu_L"].lo, shape, idx)
+            W, G = aff.shape.values(z[None, :])
+            M = t1.q33_combine(pay[3] * aff.P, pay[4] * W[0], np.diag(aff.rho), G[0], mu_lo,
+                               beta.lo)
+            if not np.all(np.isfinite(M)):
+                continue
+            v = np.linalg.eigh(M)[1][:, 0]
+            cP, cT, cW, cG = aff.coefficients(z, v)
+            up = t1.q33_combine(Interval.config(pay[3]) * cP, Interval.config(pay[4]) * cW,
+                                cT, cG, mu_lo, beta).hi
+            if float(up) < 0:
+                fails[idx] = True
+        return len(keys)
+
+    def _generic_33(self, cst) -> None:
+        """Other readings of (33): the certificate's condition_33 per distinct point (within
+        the budget); INCONCLUSIVE beyond it."""
+        shape = self.grid.shape
+        holds = np.zeros(shape, bool)
+        margin = np.full(shape, np.nan)
+        cfg = self.cfg
+        swept33 = [k for k in self.grid.swept if k in depends("33")]
+        s = cfg.shaping("s")
+        if cfg.verify.T_s_set == "decoupled" and s["shape"] != "saturation":
+            res = condition_33(cfg, self.ctx.model, self.ctx.quantities, self.ctx.region,
+                               self.ctx.q_e, self.ctx.constants["mu_bar"])
+            self.statuses["33"], self.margins["33"] = _broadcast_result(res, shape)
+            self.notes.append(f"(33): {res.detail}")
+            return
+        flat = {k: self.full(k).ravel() for k in swept33}
+        combos = sorted({tuple(flat[k][i] for k in swept33) for i in range(holds.size)})
+        chosen = combos[: self.budget] if swept33 else [()]
+        payloads = []
+        for combo in chosen:
+            vals = dict(zip(swept33, combo))
+            i = next(i for i in range(holds.size)
+                     if all(flat[k][i] == vals[k] for k in swept33)) if swept33 else 0
+            idx = np.unravel_index(i, shape)
+            mu = ConstantBound(_at(cst["mu_U"].hi, shape, idx), _at(cst["mu_L"].lo, shape, idx),
+                               None, "map", True)
+            try:
+                payloads.append((config_at(cfg, **vals) if vals else cfg, mu))
+            except ConfigError:  # an invalid point (see (22)) stays INCONCLUSIVE
+                payloads.append(None)
+        todo = [pl for pl in payloads if pl is not None]
+        done = iter(self.ctx.run(self.executor, "cond33", todo) if todo else [])
+        results = [next(done) if pl is not None else None for pl in payloads]
+        st = np.full(shape, Status.INCONCLUSIVE.value, dtype=_STATUS_DTYPE)
+        for combo, res in zip(chosen, results):
+            if res is None:
+                continue
+            mask = np.ones(shape, bool)
+            for k, v in zip(swept33, combo):
+                mask &= self.full(k) == v
+            st[mask] = res.status.value
+            margin[mask] = np.nan if res.margin is None else res.margin
+        self.statuses["33"], self.margins["33"] = st, margin
+        self.notes.append(f"(33) ({cfg.verify.T_s_set} T_s, {s['shape']}): the certificate's "
+                          f"condition_33 at {len(chosen)} of {len(combos)} distinct points "
+                          f"(exact_budget); the rest INCONCLUSIVE.")
+
+    # -- the result ------------------------------------------------------------------------------
+    def _result(self, p_max) -> MapResult:
+        shape = self.grid.shape
+        rows = [r for r in self.ids if r in self.statuses]
+        scores = []
+        for row in rows:
+            st = self.statuses[row]
+            rank = np.where(st == Status.FAILS.value, 0.0,
+                            np.where(st == Status.INCONCLUSIVE.value, 1.0, 2.0))
+            m = self.margins[row]
+            sc = self.scales.get(row)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                nm = m / np.abs(sc) if sc is not None else m
+            nm = np.where(np.isfinite(nm), np.tanh(nm), 0.0)
+            if row == ASSUMPTION:  # binding only when it does not hold
+                nm = np.ones(shape)
+            scores.append(4 * rank + nm)
+        k = np.argmin(np.stack(scores), axis=0)
+        binding = np.array(rows, dtype="<U32")[k]
+        certified = np.all(np.stack([self.statuses[row] == Status.HOLDS.value
+                                     for row in rows]), axis=0)
+        spec, b = self.spec, self.basis
+        cfg_p = None
+        if self.ctx.ready:
+            cfg_p = self.ctx.p_config.upper
+        elif self.cfg.estimate.p != "derive":
+            cfg_p = float(self.cfg.estimate.p)
+
+        def design(param):
+            if param is None:
+                return None
+            if param == "p":
+                return float("nan") if cfg_p is None else cfg_p
+            return b.design(param)
+
+        units = {spec.x.param: UNITS[spec.x.param]}
+        if spec.y is not None:
+            units[spec.y.param] = UNITS[spec.y.param]
+        units.update({row: (t1.spec(row).unit if row != CHECK_22 else "1") for row in rows
+                      if row != ASSUMPTION})
+        if p_max is not None:
+            units["p_max"] = UNITS["p"]
+        notes = [f"Statuses follow the certificate's rules (HOLDS only with rigorous "
+                 f"bounds; FAILS only when a condition fails with values attained in Ω). "
+                 f"Gains are swept as K = k·K̂ (K̂ = K_config/λ_max), vectors as "
+                 f"k·v/max(v). Binding: the failing, else undecided, else smallest "
+                 f"relative margin. Assumption 1 does not vary over a map "
+                 f"({self.ctx.assumption_status().value}). (28)/(48), (52)/(53), (32) and "
+                 f"(34) (with K_v − αηI > 0) are decided at every point by their closed "
+                 f"forms in interval arithmetic from the rigorous (HOLDS) and attained "
+                 f"(FAILS) constants; conditions that do not vary over the map take the "
+                 f"certificate's result when the context has one."]
+        if p_max is not None:
+            notes.append("p_max: the largest p for which (33) and (34) hold (closed-form root "
+                         "of (34) per axis with the rigorous constants; NaN where (33) is not "
+                         "proved or no p ≥ 0 works); the certified points also need the "
+                         "p-independent conditions.")
+        notes += self.notes
+        return MapResult(
+            name=spec.name, x_param=spec.x.param, x=np.array(spec.x.values),
+            y_param=None if spec.y is None else spec.y.param,
+            y=None if spec.y is None else np.array(spec.y.values),
+            statuses={row: self.statuses[row] for row in rows},
+            margins={row: self.margins[row] for row in rows},
+            binding=binding.reshape(shape), certified=certified.reshape(shape),
+            p_max=None if p_max is None else np.asarray(p_max, dtype=float).reshape(shape),
+            design_point=(float(design(spec.x.param)),
+                          None if spec.y is None else float(design(spec.y.param))),
+            config_p=cfg_p, units=units, notes=" ".join(notes),
+            labels={row: label(row) for row in rows})
+
+
+# --- public entry points --------------------------------------------------------------------
+def feasibility_map(context: MapContext, spec: MapSpec, *, executor: Executor | None = None,
+                    exact_budget: int = DEFAULT_EXACT_BUDGET,
+                    progress: Progress | None = None) -> MapResult:
+    """The conditions of Theorem 1 and Section 2.3 over the grid of ``spec``.
+
+    Parameters
+    ----------
+    context : MapContext
+        The configuration with its gain-independent constants (built once, reused by every
+        map of the configuration; per-value constants are cached in it).
+    spec : MapSpec
+        The axes.
+    executor : Executor, optional
+        Where the per-value branch-and-bound runs go (μ̄ per ε, φ of (33), exact points);
+        in this process by default.
+    exact_budget : int
+        Branch-and-bound runs this map may spend on points of (33) the cheap tests leave
+        undecided (0: cheap tests only).
+    progress : callable (fraction, message), optional
+
+    Returns
+    -------
+    MapResult
+    """
+    if not isinstance(context, MapContext):
+        raise TypeError(f"feasibility_map: context must be a MapContext, got "
+                        f"{type(context).__name__}")
+    if not isinstance(spec, MapSpec):
+        raise TypeError(f"feasibility_map: spec must be a MapSpec, got {type(spec).__name__}")
+    if int(exact_budget) < 0:
+        raise ValueError("feasibility_map: exact_budget must be >= 0")
+    return _Evaluation(context, spec, executor or SerialExecutor(), exact_budget,
+                       progress).run()
+
+
+def default_map_specs(config: Config, resolution: int | None = None) -> list[MapSpec]:
+    """The two maps of every configuration (log-spaced axes over ``config.maps``):
+    (1) the largest certifiable p over (K_p, K_v); (2) (28)/(48) and the actuator margin
+    (52)/(53) over (K_I, ε_I), Section 2.3's tuning band."""
+    m = config.maps
+    n = int(resolution or m.resolution)
+    return [
+        MapSpec("largest certifiable p over (K_p, K_v)",
+                MapAxis.log("K_p", *m.K_p_range, n), MapAxis.log("K_v", *m.K_v_range, n)),
+        MapSpec("integral bound and actuator margin over (K_I, ε_I)",
+                MapAxis.log("K_I", *m.K_I_range, n), MapAxis.log("eps_I", *m.eps_I_range, n)),
+    ]
+
+
+def default_maps(context: MapContext, *, executor: Executor | None = None,
+                 resolution: int | None = None, exact_budget: int = DEFAULT_EXACT_BUDGET,
+                 progress: Progress | None = None) -> list[MapResult]:
+    """:func:`feasibility_map` of each of :func:`default_map_specs`."""
+    specs = default_map_specs(context.config, resolution)
+    out = []
+    for k, spec in enumerate(specs):
+        sub = (lambda f, msg, k=k, spec=spec: progress((k + f) / len(specs),
+                                                       f"{spec.name}: {msg}")) \
+            if progress else None
+        out.append(feasibility_map(context, spec, executor=executor, exact_budget=exact_budget,
+                                   progress=sub))
+    return out
+

@@ -1,0 +1,249 @@
+"""The words of the certificate, built in one place from its numbers.
+
+Results carry numbers and stable ids (:mod:`.certificate`, :mod:`.theorem1`); this module
+turns them into the sentences a designer reads: the one-line summary of each condition, the
+reason of each fix, the CLI table. Nothing here computes a bound or decides a status.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+from . import theorem1 as t1
+from .certificate import ConditionResult, ConstantBound, Fix, Status
+
+__all__ = ["SYMBOLS", "symbol", "fmt", "summary", "condition_line", "best_fix", "fix_text",
+           "fix_none", "fix_unbounded", "fix_found", "integral_fix", "torque_fix", "p32_fix",
+           "fix_no_constants", "fix_not_searched", "workspace_fix", "conditions_table"]
+
+# How the parameters of a fix are written in prose.
+SYMBOLS = {"controller.K_p": "K_p", "controller.K_v": "K_v", "controller.K_I": "K_I",
+           "controller.alpha": "α", "controller.s.rho": "ρ", "controller.s.eps": "ε",
+           "controller.s_I.eps": "ε_I", "controller.tau_max": "τ̄", "estimate.p": "p",
+           "workspace": "the size of Ω"}
+
+
+def symbol(key: str) -> str:
+    return SYMBOLS.get(key, key)
+
+
+def fmt(x, digits: int = 3) -> str:
+    """A number (or a list of them) to ``digits`` significant digits."""
+    if x is None:
+        return "n/a"
+    if isinstance(x, (list, tuple)):
+        return "[" + ", ".join(fmt(v, digits) for v in x) + "]"
+    if isinstance(x, bool):
+        return str(x)
+    x = float(x)
+    if math.isinf(x):
+        return "∞" if x > 0 else "−∞"
+    if math.isnan(x):
+        return "n/a"
+    return f"{x:.{digits}g}"
+
+
+def _times(r: float | None) -> str:
+    """How far from holding: "96×" for a ratio of 1/96."""
+    if r is None or not math.isfinite(r) or r <= 0:
+        return ""
+    return f" ({fmt(1 / r, 2)}× short)" if r < 1 else f" ({fmt(r, 3)}× the requirement)"
+
+
+def _lam_min(v) -> float | None:
+    if isinstance(v, (list, tuple)):
+        return min(v)
+    return v
+
+
+# --- conditions ---------------------------------------------------------------------------------
+def condition_line(c: ConditionResult, constants: dict[str, ConstantBound] | None = None,
+                   lambda_min_K_p: float | None = None) -> str:
+    """One plain sentence on a condition: what it needs, what the design has, why."""
+    eq, r = c.equation, c.ratio
+    st = c.status
+    req, act = c.required, c.actual
+    if c.id in ("28", "48_49", "48_50"):
+        if st is Status.HOLDS:
+            return (f"{eq} holds: the integral bound m_Iε_I = {fmt(act)} covers the level "
+                    f"|s′_I| = {fmt(req)} the equilibrium needs{_times(r)}.")
+        return (f"{eq}: the bounded integral must reach |s′_I| = {fmt(req)} at q_e to hold "
+                f"gravity, but m_Iε_I = {fmt(act)}{_times(r)}.")
+    if c.id == "32":
+        verb = "covers" if st is Status.HOLDS else "does not cover"
+        return f"{eq}: the configured p = {fmt(act)} {verb} sup‖J − Ĵ‖ ≈ {fmt(req)} on Ω."
+    if c.id == "33":
+        if st is Status.HOLDS:
+            return (f"(33) holds: the gains tolerate μ̄ up to {fmt(act)} and μ̄ ≈ {fmt(req)} on "
+                    f"Ω{_times(r)}.")
+        if act is not None and act < 0:
+            return (f"(33): the gains tolerate no μ̄ ≥ 0 (even μ̄ = 0 fails: α²T_sĴ⁻ᵀMĴ⁻¹T_s "
+                    f"outweighs (K_p + Ĵ⁻ᵀK_vĴ⁻¹)T_s somewhere in Ω), and μ̄ ≈ {fmt(req)}.")
+        return (f"(33): the gains tolerate μ̄ up to {fmt(act)} but μ̄ ≈ {fmt(req)} on "
+                f"Ω{_times(r)}.")
+    if c.id == "34_damping":
+        if st is Status.HOLDS:
+            return (f"K_v − αηI > 0 holds: λ_min(K_v) = {fmt(act)} exceeds αη ≈ "
+                    f"{fmt(req)}{_times(r)}.")
+        return (f"(34): K_v = {fmt(act)} must exceed αη ≈ {fmt(req)}{_times(r)} — η grows "
+                f"with ρ̄, ‖Ĵ⁻¹‖ and ‖Ĵ⁻ᵀM‖ over Ω.")
+    if c.id == "34":
+        mu = None if constants is None else constants["mu_bar"].upper
+        if st is Status.HOLDS:
+            return (f"(34) holds: R of (42) stays positive definite for p up to {fmt(act)}, "
+                    f"and p ≈ {fmt(req)}{_times(r)}.")
+        if mu is not None and lambda_min_K_p is not None and lambda_min_K_p <= mu:
+            return (f"(34): K_p = {fmt(lambda_min_K_p)} must exceed μ̄ ≈ {fmt(mu)} "
+                    f"({fmt(mu / lambda_min_K_p, 2)}×) — the gravity term Υ is large against "
+                    f"‖s(x̃)‖ on Ω.")
+        if act == 0:
+            return "(34): no p ≥ 0 works with these gains: K_v − αηI must be positive first."
+        return (f"(34): the Jacobian error p ≈ {fmt(req)} exceeds the {fmt(act)} these gains "
+                f"tolerate{_times(r)}.")
+    if c.id in ("52", "53"):
+        if st is Status.HOLDS:
+            return (f"{eq} holds: the integral action needs at most {fmt(req)} N·m per joint "
+                    f"(with δ) of τ̄ = {fmt(act)}{_times(r)}.")
+        return (f"{eq}: the bounded integral action may take {fmt(req)} N·m per joint (with "
+                f"δ) but τ̄ = {fmt(act)}{_times(r)}.")
+    return f"{eq}: {st.value}"
+
+
+def summary(conditions: Sequence[ConditionResult], constants: dict[str, ConstantBound],
+            lambda_min_K_p: float, verdict_reason: str = "") -> tuple[str, ...]:
+    """One sentence per failing (or undecided) condition, with its numbers; for a design
+    where everything holds, one sentence on the tightest condition and the robustness in p."""
+    lines = []
+    if verdict_reason:
+        lines.append(verdict_reason[0].upper() + verdict_reason[1:] + ".")
+    bad = [c for c in conditions if c.status is not Status.HOLDS]
+    for c in bad:
+        line = condition_line(c, constants, lambda_min_K_p)
+        lines.append(line if c.status is Status.FAILS else f"INCONCLUSIVE — {line}")
+    if not bad and conditions:
+        ratios = [(c.ratio, c) for c in conditions if c.ratio is not None]
+        if ratios:
+            r, c = min(ratios, key=lambda rc: rc[0])
+            lines.append(f"Every condition holds; the tightest is {c.equation} at "
+                         f"{fmt(r)}× its requirement.")
+        c34 = next((c for c in conditions if c.id == "34"), None)
+        if c34 is not None and c34.actual is not None:
+            lines.append(f"The design tolerates a Jacobian error up to p = {fmt(c34.actual)} "
+                         f"(p ≈ {fmt(c34.required)}).")
+    return tuple(lines)
+
+
+# --- fixes --------------------------------------------------------------------------------------
+def fix_text(f: Fix) -> str:
+    """A fix in a few words, for tables: "ε_I ≥ [21.6, 35.4]"."""
+    if f.needed is None:
+        return f"{symbol(f.parameter)}: none"
+    op = "≥" if f.direction == "at least" else "≤" if f.direction == "at most" else "="
+    return f"{symbol(f.parameter)} {op} {fmt(f.needed)}"
+
+
+def _relative_change(f: Fix) -> float:
+    cur, new = f.current, f.needed
+    if isinstance(cur, (list, tuple)) and isinstance(new, (list, tuple)):
+        pairs = list(zip(cur, new))
+    elif isinstance(new, (list, tuple)) and isinstance(cur, (int, float)):
+        pairs = [(cur, x) for x in new]
+    elif isinstance(cur, (int, float)) and isinstance(new, (int, float)):
+        pairs = [(cur, new)]
+    else:
+        return math.inf
+    out = 0.0
+    for a, b in pairs:
+        if isinstance(a, (list, tuple)) or isinstance(b, (list, tuple)) or a <= 0 or b <= 0:
+            return math.inf
+        out = max(out, abs(math.log(b / a)))
+    return out
+
+
+def best_fix(c: ConditionResult) -> Fix | None:
+    """The proved fix that changes its parameter least (relative), for a failing condition."""
+    cands = [f for f in c.fixes if f.needed is not None and f.rigorous]
+    if not cands or c.status is Status.HOLDS:
+        return None
+    return min(cands, key=_relative_change)
+
+
+def fix_none(cid: str, key: str, lo: float, hi: float, fails: bool) -> str:
+    how = "fails" if fails else "is not proved"
+    return (f"{t1.spec(cid).equation} {how} for every {symbol(key)} in the searched range "
+            f"(scale {fmt(lo)} to {fmt(hi)}) with the other parameters fixed.")
+
+
+def fix_unbounded(cid: str, key: str, low: bool, lo: float, hi: float) -> str:
+    side = "below" if low else "above"
+    return (f"{t1.spec(cid).equation} holds for every {symbol(key)} {side} the design value "
+            f"within the searched range [{fmt(lo)}, {fmt(hi)}]; no limit was found there.")
+
+
+def fix_found(cid: str, key: str, value, at_least: bool, others: Sequence[str]) -> str:
+    op = "at least" if at_least else "at most"
+    text = (f"{t1.spec(cid).equation} holds with {symbol(key)} {op} {fmt(value, 4)}, the "
+            f"others fixed")
+    if others:
+        labels = ", ".join(t1.spec(o).equation if o != "22" else "(22)" for o in others)
+        text += (f"; but then {labels}, which the design satisfies, "
+                 f"{'does' if len(others) == 1 else 'do'} not hold")
+    return text + "."
+
+
+def integral_fix(cid: str, needed: Sequence[float], conflicts, margin_id: str) -> str:
+    text = (f"{t1.spec(cid).equation} holds with ε_I ≥ {fmt(needed)} (per axis, m_I fixed)")
+    if conflicts:
+        parts = [f"{fmt(u, 4)} N·m on joint {i + 1} of the {fmt(a, 4)} N·m available"
+                 for i, u, a in conflicts]
+        text += (f", and with it {t1.spec(margin_id).equation} needs " + "; ".join(parts)
+                 + ": no ε_I satisfies both (with a scalar K_I the torque at the limit does "
+                   "not depend on K_I)")
+    return text + "."
+
+
+def torque_fix(cid: str, needed) -> str:
+    if needed is None or any(v is None for v in needed):
+        return f"{t1.spec(cid).equation}: the integral torque is unbounded (ε_I = ∞)."
+    return (f"{t1.spec(cid).equation} holds with τ̄ ≥ {fmt(needed, 4)} N·m per joint "
+            f"(the integral torque plus δ).")
+
+
+def p32_fix(needed) -> str:
+    return ("(32) holds with a configured p of at least sup‖J − Ĵ‖ on Ω = "
+            f"{fmt(needed, 4)}." if needed is not None else
+            "sup‖J − Ĵ‖ has no rigorous bound on Ω.")
+
+
+def fix_no_constants() -> str:
+    return ("not searched: the workspace constants do not exist (Assumption 1 is not "
+            "established).")
+
+
+def fix_not_searched(key: str) -> str:
+    return f"{symbol(key)} was not searched (it is not a map parameter here)."
+
+
+def workspace_fix(cid: str, scale: float | None, limit_fails: bool, tested: Sequence[float],
+                  limit_text: str = "") -> str:
+    eq = t1.spec(cid).equation
+    if scale is not None:
+        return (f"{eq} holds on Ω scaled by {fmt(scale)} about q_e (the largest of the tested "
+                f"scales {fmt(list(tested))}).")
+    if limit_fails:
+        return (f"no Ω containing q_e makes {eq} hold: it fails even as Ω → {{q_e}}"
+                + (f" ({limit_text})" if limit_text else "") + ".")
+    return f"{eq} holds at none of the tested scales {fmt(list(tested))} of Ω about q_e."
+
+
+# --- the CLI table ------------------------------------------------------------------------------
+def conditions_table(conditions: Sequence[ConditionResult]) -> list[str]:
+    """Aligned rows: condition | status | required | actual | ratio | best fix."""
+    rows = [("condition", "status", "required", "actual", "ratio", "best fix")]
+    for c in conditions:
+        f = best_fix(c)
+        rows.append((c.equation, c.status.value, fmt(c.required), fmt(c.actual),
+                     fmt(c.ratio), fix_text(f) if f else "—"))
+    widths = [max(len(r[k]) for r in rows) for k in range(len(rows[0]))]
+    return ["  ".join(cell.ljust(w) for cell, w in zip(r, widths)).rstrip() for r in rows]
