@@ -15,7 +15,8 @@ from .certificate import ConditionResult, ConstantBound, Fix, Status
 
 __all__ = ["SYMBOLS", "symbol", "fmt", "summary", "condition_line", "best_fix", "fix_text",
            "fix_none", "fix_unbounded", "fix_found", "integral_fix", "torque_fix", "p32_fix",
-           "fix_no_constants", "fix_not_searched", "workspace_fix", "conditions_table"]
+           "fix_no_constants", "fix_not_searched", "workspace_fix", "no_workspace",
+           "conditions_table"]
 
 # How the parameters of a fix are written in prose.
 SYMBOLS = {"controller.K_p": "K_p", "controller.K_v": "K_v", "controller.K_I": "K_I",
@@ -44,11 +45,16 @@ def fmt(x, digits: int = 3) -> str:
     return f"{x:.{digits}g}"
 
 
+def _factor(x: float) -> str:
+    """A factor without exponent notation below 10⁶ ("102", "7.1", "1.05")."""
+    return f"{x:.3g}" if x < 100 or x >= 1e6 else f"{x:.0f}"
+
+
 def _times(r: float | None) -> str:
-    """How far from holding: "96×" for a ratio of 1/96."""
+    """How far from holding: " (102× short)" for a ratio of 1/102."""
     if r is None or not math.isfinite(r) or r <= 0:
         return ""
-    return f" ({fmt(1 / r, 2)}× short)" if r < 1 else f" ({fmt(r, 3)}× the requirement)"
+    return f" ({_factor(1 / r)}× short)" if r < 1 else f" ({_factor(r)}× the requirement)"
 
 
 def _lam_min(v) -> float | None:
@@ -95,7 +101,7 @@ def condition_line(c: ConditionResult, constants: dict[str, ConstantBound] | Non
                     f"and p ≈ {fmt(req)}{_times(r)}.")
         if mu is not None and lambda_min_K_p is not None and lambda_min_K_p <= mu:
             return (f"(34): K_p = {fmt(lambda_min_K_p)} must exceed μ̄ ≈ {fmt(mu)} "
-                    f"({fmt(mu / lambda_min_K_p, 2)}×) — the gravity term Υ is large against "
+                    f"({_factor(mu / lambda_min_K_p)}×) — the gravity term Υ is large against "
                     f"‖s(x̃)‖ on Ω.")
         if act == 0:
             return "(34): no p ≥ 0 works with these gains: K_v − αηI must be positive first."
@@ -169,16 +175,21 @@ def best_fix(c: ConditionResult) -> Fix | None:
     return min(cands, key=_relative_change)
 
 
+_SCALED = " (the whole gain or vector scaled)"
+
+
 def fix_none(cid: str, key: str, lo: float, hi: float, fails: bool) -> str:
     how = "fails" if fails else "is not proved"
-    return (f"{t1.spec(cid).equation} {how} for every {symbol(key)} in the searched range "
-            f"(scale {fmt(lo)} to {fmt(hi)}) with the other parameters fixed.")
+    return (f"{t1.spec(cid).equation} {how} for every {symbol(key)} from {fmt(lo)} to "
+            f"{fmt(hi)}{_SCALED}, the other parameters fixed.")
 
 
 def fix_unbounded(cid: str, key: str, low: bool, lo: float, hi: float) -> str:
     side = "below" if low else "above"
     return (f"{t1.spec(cid).equation} holds for every {symbol(key)} {side} the design value "
-            f"within the searched range [{fmt(lo)}, {fmt(hi)}]; no limit was found there.")
+            f"down to {fmt(lo)}" if low else
+            f"{t1.spec(cid).equation} holds for every {symbol(key)} {side} the design value "
+            f"up to {fmt(hi)}") + f"{_SCALED}: no limit in the searched range."
 
 
 def fix_found(cid: str, key: str, value, at_least: bool, others: Sequence[str]) -> str:
@@ -223,6 +234,19 @@ def fix_no_constants() -> str:
 
 def fix_not_searched(key: str) -> str:
     return f"{symbol(key)} was not searched (it is not a map parameter here)."
+
+
+def no_workspace(limit: dict, lambda_min_K_p: float) -> str:
+    """The limit Ω → {q_e} as one sentence, when it rules out every workspace."""
+    failed = [t1.spec(c).equation for c, st in limit.get("conditions", {}).items()
+              if st == Status.FAILS.value]
+    if not failed:
+        return ""
+    mu = limit.get("constants_lower", {}).get("mu_bar")
+    why = (f": μ̄ ≥ {fmt(mu)} as Ω → {{q_e}}, against K_p = {fmt(lambda_min_K_p)}"
+           if mu is not None and mu >= lambda_min_K_p else "")
+    return (f"no Ω containing q_e certifies this design: {', '.join(failed)} fail even as "
+            f"Ω shrinks to q_e{why}")
 
 
 def workspace_fix(cid: str, scale: float | None, limit_fails: bool, tested: Sequence[float],

@@ -59,6 +59,24 @@ def interpretations(config: Config) -> list[Interpretation]:
             alternative="coupled" if v.T_s_set == "decoupled" else "decoupled",
             config_key="verify.T_s_set"),
         Interpretation(
+            "K_v term of (33)", "Ĵ⁻ᵀK_vĴ⁻¹ as printed" if v.kv_term_33 == "printed"
+            else "αĴ⁻ᵀK_vĴ⁻¹, the Hessian term of (36)",
+            "(36) has α∫sᵀĴ⁻ᵀK_vĴ⁻¹dx̃, whose Hessian term carries α; (37), and with it (33), "
+            "print it without α (the audit reports the difference).",
+            alternative="alpha" if v.kv_term_33 == "printed" else "printed",
+            config_key="verify.kv_term_33"),
+        Interpretation(
+            "Ĵ the controller uses", "∂x̂/∂q of the estimated kinematics"
+            if config.estimate.jacobian_source == "derived" else "the printed Ĵ(q)",
+            "The paper prints Ĵ(q) and describes the estimated lengths; the tool derives Ĵ and "
+            "checks a printed one against it.",
+            alternative="printed" if config.estimate.jacobian_source == "derived"
+            else "derived", config_key="estimate.jacobian_source"),
+        Interpretation(
+            "Model validity", "a model whose (6) or (7) fails gives INCONCLUSIVE",
+            "Theorem 1 assumes M positive definite and Ṁ − 2C skew-symmetric; with an invalid "
+            "model the conditions neither prove nor refute anything about the design."),
+        Interpretation(
             "Actuator margin (52)/(53)", "τ̄_i − Σ_j |(Ĵᵀ(q_e)K_I)_ij| π_j ≥ δ_i"
             if v.actuator_margin_form == "worst_case" else "τ̄ − Ĵᵀ(q_e)K_I π ≥ δ as printed",
             "s_I can take either sign on each axis, so the largest integral torque on joint i is "

@@ -134,6 +134,10 @@ def _design(config: Config, model: ArmModel, ver: Verification, context, checks,
     progress("design", 0.8, "remedies: candidate designs, each certified afresh")
     found, note = remedies(config, model, checks, conditions, synthesis,
                            progress=lambda f, m: progress("design", 0.8 + 0.2 * f, m))
+    hopeless = explain.no_workspace(sens.get("limit", {}),
+                                    float(np.linalg.eigvalsh(config.gains()["K_p"]).min()))
+    if hopeless and not found:
+        note = f"{note}; {hopeless}"
     progress("design", 1.0, f"{len(found)} remedies; synthesis {synthesis.status.value}; "
                             f"ε_I tuning {tuning.status.value}")
     return _Design(conditions, remedies=tuple(found), remedies_note=note, sensitivity=sens,

@@ -33,7 +33,7 @@ __all__ = [
     "eta", "eta_terms", "eta_affine_in_p",
     "coupling_42", "damping_34", "r42_blocks", "r42_axis_margin", "vdot_bound_42",
     "schur_34", "largest_p_34",
-    "q33", "q33_parts", "q33_combine", "sym",
+    "q33", "q33_parts", "q33_combine", "h37_blocks", "sym",
     "integral_requirement", "integral_bound", "pi_54", "torque_matrix_52",
     "integral_torque", "torque_available", "actuator_margin",
     "margin_32",
@@ -262,7 +262,17 @@ def vdot_bound_42(qd_R11_qd, s_R22_s, coupling, qd_norm, s_norm):
     return -qd_R11_qd / 2 - s_R22_s / 2 + coupling * qd_norm * s_norm
 
 
-# --- (33) ----------------------------------------------------------------------------------------
+# --- (33) and (37) -------------------------------------------------------------------------------
+def h37_blocks(M, M_Jhat_inv, K_p, Jhat_invT_Kv_Jhat_inv, mu_bar, T_s, alpha, eye,
+               kv_factor=1):
+    """The Hessian (37) of V_0 as blocks ((M, αMĴ⁻¹T_s), (αT_sĴ⁻ᵀM, (K_p + κĴ⁻ᵀK_vĴ⁻¹ − μ̄I)T_s)).
+    (33) is Lemma A1 on it: the symmetric part of the Schur complement of M,
+    (K_p + κĴ⁻ᵀK_vĴ⁻¹ − μ̄I)T_s − α²T_sĴ⁻ᵀMĴ⁻¹T_s, which is :func:`q33`."""
+    off = alpha * M_Jhat_inv @ T_s
+    return ((M, off), (_transpose(off),
+                       (K_p + kv_factor * Jhat_invT_Kv_Jhat_inv - mu_bar * eye) @ T_s))
+
+
 def q33_parts(K_p, Jhat_invT_Kv_Jhat_inv, T_s, Jhat_invT_M_Jhat_inv):
     """The four matrices (33) is linear in: P = sym(K_pT_s), W = sym(Ĵ⁻ᵀK_vĴ⁻¹T_s), T_s and
     G = T_sĴ⁻ᵀMĴ⁻¹T_s (T_s diagonal)."""

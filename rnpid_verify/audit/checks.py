@@ -194,9 +194,14 @@ class AuditContext:
         return dict(zip(LIGHT_TERMS if light else STATE_TERMS, out))
 
 
-def _finding(name, step, status, method, detail, numbers=None, witness=None) -> AuditFinding:
+def _finding(fid, name, step, status, method, detail, numbers=None, witness=None
+             ) -> AuditFinding:
     return AuditFinding(name, step, AuditStatus(status), method, detail, numbers or {},
-                        witness)
+                        witness, id=fid)
+
+
+def _lyap_id(base: str, lyap: str) -> str:
+    return f"{base}_{'G' if lyap == PROOF_G else 'path'}"
 
 
 def _fmt(x: float, digits: int = 4) -> str:
@@ -214,7 +219,7 @@ def check_fields(ctx: AuditContext) -> list[AuditFinding]:
     Kp_diag = bool(np.allclose(st.K_p, np.diag(np.diag(st.K_p)), rtol=0, atol=0))
     a = asym["F_Kps"]
     out.append(_finding(
-        "K_p s(x̃) is a gradient field", "(36)",
+        "gradient_kp", "K_p s(x̃) is a gradient field", "(36)",
         "OK" if Kp_diag else ("GAP" if a.relative > ASYMMETRY_TOL else "OK"),
         SYMBOLIC if Kp_diag else SAMPLED,
         ("K_p is diagonal, so K_p s(x̃) = ∇ Σ_i K_p,ii ∫_0^{x̃_i} s_i: its Jacobian K_p T_s is "
@@ -256,13 +261,14 @@ def check_fields(ctx: AuditContext) -> list[AuditFinding]:
                      f"on the path, so it defines no function of x̃." if not rel_ok else
                      ": symmetric to rounding.")
                   + " " + what.format(sp_rel=_fmt(sp_rel)))
-        out.append(_finding(name, "(36)", status, SAMPLED, detail,
+        out.append(_finding(f"gradient_{key.lower()}", name, "(36)", status, SAMPLED, detail,
                             {"sampled_abs": a.absolute, "sampled_rel": a.relative,
                              "recheck_abs": hp_abs, "points": a.points,
                              "special_case_J_equals_Jhat_rel": sp_rel} | extra_numbers,
                             ctx.state(w) if w else None))
     KI_diag = st.K_I_diagonal
     out.append(_finding(
+        "gradient_psi",
         "K_IΨ(ϖ) is a gradient field (29)", "(29)", "OK" if KI_diag else "GAP", SYMBOLIC,
         "K_I is diagonal, so K_IΨ(ϖ) = ∇ Σ_i K_I,ii ∫ Ψ_i(w) dw_i and a U of (29) exists (its "
         "positivity, Proposition 2, is checked under (30))." if KI_diag else
@@ -295,7 +301,8 @@ def check_fields(ctx: AuditContext) -> list[AuditFinding]:
                   f"derivative (38) refer to no function. The audit defines V0 by the integral "
                   f"along the straight joint-space segment from q_e (Ω is convex) and audits "
                   f"that V; it also evaluates the proof's own derivative (the gradient field G).")
-    out.append(_finding("V0 of (36) is well defined", "(36)", status, SAMPLED, detail, numbers,
+    out.append(_finding("v0_well_defined", "V0 of (36) is well defined", "(36)", status,
+                        SAMPLED, detail, numbers,
                         witness))
     return out
 
@@ -376,13 +383,11 @@ def _h37(d: dict, ctx: AuditContext, T: np.ndarray, kv_factor: float) -> np.ndar
     """(37) at the samples with T_s = diag(T) (T of shape (N, n)) and the K_v term times
     ``kv_factor`` (1 as printed, α as (36) implies)."""
     st, n = ctx.setup, ctx.n
-    mu = st.constants["mu_bar"]
     Td = np.einsum("ki,ij->kij", T, np.eye(n))
-    X = (st.K_p + kv_factor * d["KvJ"] - mu * np.eye(n)) @ Td
-    off = st.alpha * d["MJhi"] @ Td
-    top = np.concatenate([d["M"], off], axis=2)
-    bot = np.concatenate([np.swapaxes(off, 1, 2), X], axis=2)
-    return np.concatenate([top, bot], axis=1)
+    (A, B), (C, D) = t1.h37_blocks(d["M"], d["MJhi"], st.K_p, d["KvJ"], st.constants["mu_bar"],
+                                   Td, st.alpha, np.eye(n), kv_factor)
+    return np.concatenate([np.concatenate([A, B], axis=2), np.concatenate([C, D], axis=2)],
+                          axis=1)
 
 
 def _q33(d: dict, ctx: AuditContext, T: np.ndarray, kv_factor: float) -> np.ndarray:
@@ -401,7 +406,7 @@ def check_hessian(ctx: AuditContext) -> list[AuditFinding]:
     out = []
     mu = st.constants["mu_bar"]
     if not math.isfinite(mu):
-        return [_finding("(37) is the Hessian of V0", "(37)", "INCONCLUSIVE", SAMPLED,
+        return [_finding("hessian_37", "(37) is the Hessian of V0", "(37)", "INCONCLUSIVE", SAMPLED,
                          "μ̄ has no rigorous upper bound in the certificate.")]
     rho = np.asarray(st.s.rho)
     T_full = np.tile(rho, (Q.shape[0], 1))
@@ -425,6 +430,7 @@ def check_hessian(ctx: AuditContext) -> list[AuditFinding]:
                  else " Branch and bound over Ω gave no finite bound.")
     corrected_holds = q33_a[i_a] > 0
     out.append(_finding(
+        "alpha_37",
         "α of the K_v term survives into (37)", "(37)", "GAP" if st.alpha != 1 else "OK",
         method if st.alpha != 1 else SYMBOLIC,
         (f"(36) has α∫sᵀĴ⁻ᵀK_vĴ⁻¹dx̃, whose Hessian term is αĴ⁻ᵀK_vĴ⁻¹T_s; (37), and with it "
@@ -470,7 +476,7 @@ def check_hessian(ctx: AuditContext) -> list[AuditFinding]:
                "points": int(Q.shape[0]), "points_H_path": int(sub.size)}
     convex = lam_p[k_p] > 0
     out.append(_finding(
-        "(37) is the Hessian of V0", "(37)", "GAP", SAMPLED,
+        "hessian_37", "(37) is the Hessian of V0", "(37)", "GAP", SAMPLED,
         f"At q̇ = 0 the Jacobian of the proof's gradient field G = (∂V0/∂q̇, ∂V0/∂x̃) is "
         f"[[M, α∂(MĴ⁻¹s)/∂x̃], [·, K_pT_s + ∂Υ/∂x̃ + α∂(Ĵ⁻ᵀK_vĴ⁻¹s)/∂x̃]]: (37) replaces "
         f"∂Υ/∂x̃ by −μ̄T_s (‖Υ‖ ≤ μ̄‖s‖ bounds Υ, not its Jacobian), drops the terms with "
@@ -556,7 +562,7 @@ def _check_T_s(ctx: AuditContext, d: dict, Q: np.ndarray) -> AuditFinding:
               f"part, positive definite on the axes where T_s ≠ 0 (principal submatrices; "
               f"verify.T_s_set = '{reading}'). "
               + ("; ".join(lines) + ". " if lines else "") + f"On this configuration {where}.")
-    return _finding("T_s = 0 outside the linear zone in (33)/(37)", "(33)",
+    return _finding("ts_zero_33", "T_s = 0 outside the linear zone in (33)/(37)", "(33)",
                     "OK" if sat_frac == 0 else "GAP", SAMPLED, detail, numbers)
 
 
@@ -580,7 +586,7 @@ def check_derivative(ctx: AuditContext) -> list[AuditFinding]:
     out = []
     res24 = float(np.max(T["qdd_residual"]))
     out.append(_finding(
-        "(24) is the arm (3) under the law (20)", "(24)",
+        "closed_loop_24", "(24) is the arm (3) under the law (20)", "(24)",
         "OK" if res24 <= 1e-6 * max(1.0, ctx.qd_max**2) else "GAP", SAMPLED,
         f"q̈ of the tool's closed loop (3) + (20)/(21) (CasADi, saturation off) against q̈ of "
         f"(24) written with Υ of (13) and Ψ of (26): largest difference {_fmt(res24)} rad/s² on "
@@ -602,7 +608,7 @@ def check_derivative(ctx: AuditContext) -> list[AuditFinding]:
         "max_abs_Vdot": max_vdot, "identity_residual_rel": float(np.max(res38 / scaleG)),
         "qd_max": ctx.qd_max, "varpi_max": ctx.varpi_max, "points": int(Q.shape[0])}
     out.append(_finding(
-        "(38) is the time derivative of (35)-(36)", "(38)", "GAP", SYMBOLIC,
+        "derivative_38", "(38) is the time derivative of (35)-(36)", "(38)", "GAP", SYMBOLIC,
         "Read with the accents the extraction lost ([q̇ + αĴ⁻¹s]ᵀMq̈ and ½q̇ᵀṀq̇), (38) differs "
         "from the derivative of (35)-(36) (the line integrals taken as functions with gradients "
         "K_p s + Υ and αĴ⁻ᵀK_vĴ⁻¹s) by two terms, proved by exact cancellation for generic "
@@ -627,7 +633,7 @@ def check_derivative(ctx: AuditContext) -> list[AuditFinding]:
                  "max_abs_dVdot_dw": float(np.max(T["dVdot_dw"])),
                  "points": int(Q.shape[0])}
     out.append(_finding(
-        "(39) is V̇ along the closed loop (24)", "(39)", "GAP", SYMBOLIC,
+        "derivative_39", "(39) is V̇ along the closed loop (24)", "(39)", "GAP", SYMBOLIC,
         "With U̇ = ΨᵀK_Iẇ the integral terms cancel exactly (V̇ does not depend on ϖ: "
         "symbolic, and |∂V̇/∂w| ≤ "
         f"{_fmt(numbers39['max_abs_dVdot_dw'])} on the samples), and (39) is V̇ except for the "
@@ -671,7 +677,7 @@ def check_bounds(ctx: AuditContext) -> tuple[list[AuditFinding], list[Counterexa
     missing = [k for k in ("p", "k_c", "eta", "mu_bar", "sup_norm_Jhat_invT_M",
                            "sup_lambda_max_Jhat_invT_Kv_Jhat_inv") if not math.isfinite(c[k])]
     if missing:
-        return [_finding("(40)-(42) bound V̇", "(42)", "INCONCLUSIVE", SAMPLED,
+        return [_finding("bounds_40_42", "(40)-(42) bound V̇", "(42)", "INCONCLUSIVE", SAMPLED,
                          f"the certificate has no rigorous bound of {', '.join(missing)}")], []
     small_u = lambda Z: np.linalg.norm(Z[:, n:], axis=1) < 0.2
     # (40): lhs/rhs, both of degree 2 in q̇: search over q and a direction u.
@@ -680,6 +686,7 @@ def check_bounds(ctx: AuditContext) -> tuple[list[AuditFinding], list[Counterexa
                              ctx.terms_mx(z[:n], z[n:], light=True)), exclude=small_u,
                          seed_offset=11)
     out.append(_finding(
+        "bound_40",
         "(40) bounds ẋᵀT_sĴ⁻ᵀMq̇", "(40)", "OK" if r40.best_value <= 1 else "INCONCLUSIVE",
         SAMPLED,
         f"ẋᵀT_sĴ⁻ᵀMq̇ ≤ ρ̄[p + ‖Ĵᵀ(q)‖]‖Ĵ⁻ᵀM‖_M‖q̇‖² (Cauchy-Schwarz, (2), (32)): largest ratio "
@@ -694,7 +701,7 @@ def check_bounds(ctx: AuditContext) -> tuple[list[AuditFinding], list[Counterexa
                          seed_offset=12)
     r_star = r41.best_value
     if r41.best_z is None or not r_star > 0:
-        out.append(_finding("(41) as printed", "(41)", "INCONCLUSIVE", SAMPLED,
+        out.append(_finding("bound_41_printed", "(41) as printed", "(41)", "INCONCLUSIVE", SAMPLED,
                             "no state with q̇ᵀCᵀĴ⁻¹s ≠ 0 was found"))
     else:
         z = np.asarray(r41.best_z)
@@ -710,7 +717,8 @@ def check_bounds(ctx: AuditContext) -> tuple[list[AuditFinding], list[Counterexa
                 "mpmath, 50 digits",
                 f"|q̇ᵀCᵀĴ⁻¹s| = {_fmt(lhs, 8)} > k_c ρ̄ ε̄ √n ‖Ĵ⁻¹(q)‖ = {_fmt(rhs, 8)}"))
         out.append(_finding(
-            "(41) as printed", "(41)", "COUNTEREXAMPLE" if confirmed else "INCONCLUSIVE",
+        "bound_41_printed",
+        "(41) as printed", "(41)", "COUNTEREXAMPLE" if confirmed else "INCONCLUSIVE",
             SAMPLED,
             f"(41) prints ‖q̇ᵀCᵀĴ⁻¹s‖ ≤ k_c ρ̄ ε̄ √n ‖Ĵ⁻¹(q)‖ with no ‖q̇‖²; the left side is "
             f"quadratic in q̇, so it fails for fast enough motion. The largest ratio "
@@ -722,7 +730,7 @@ def check_bounds(ctx: AuditContext) -> tuple[list[AuditFinding], list[Counterexa
             {"r_star": r_star, "threshold_qd_norm": c_star, "witness_ratio": lhs / rhs,
              "witness_lhs": lhs, "witness_rhs": rhs}, state))
         out.append(_finding(
-            "(41) with the factor ‖q̇‖²", "(41)", "OK" if r_star <= 1 else "INCONCLUSIVE",
+        "bound_41", "(41) with the factor ‖q̇‖²", "(41)", "OK" if r_star <= 1 else "INCONCLUSIVE",
             SAMPLED,
             f"|q̇ᵀCᵀĴ⁻¹s| ≤ k_c ρ̄ε̄√n ‖Ĵ⁻¹(q)‖ ‖q̇‖² ((8), (2)): largest ratio of the sides "
             f"{_fmt(r_star)} ≤ 1 on Ω (sampled with local optimisation).",
@@ -767,7 +775,8 @@ def check_bounds(ctx: AuditContext) -> tuple[list[AuditFinding], list[Counterexa
                      " (sampled with local optimisation): (42) holds on the samples despite the "
                      "term (39) misses, which its slack absorbs here." if res.best_value <= 0
                      else "; the re-check did not confirm a violation."))
-        out.append(_finding(f"(42) bounds V̇ ({lyap})", "(42)", status, SAMPLED, detail,
+        out.append(_finding(_lyap_id("bound_42", lyap), f"(42) bounds V̇ ({lyap})", "(42)",
+                            status, SAMPLED, detail,
                             numbers, ctx.state(z[:n], z[n:]) if z is not None else None))
     return out, viol
 
@@ -820,6 +829,7 @@ def _check_vdot(ctx: AuditContext, tag: str, key: str, lyap: str
                               "mpmath, 50 digits",
                               "V̇ has terms cubic in q̇ and is unbounded above")] if ok else []
         return _finding(
+            _lyap_id("vdot_43", lyap),
             f"(43) V̇ ≤ 0 ({lyap})", "(43)", "COUNTEREXAMPLE" if ok else "INCONCLUSIVE",
             SAMPLED,
             f"V̇ is not quadratic in q̇: the cubic terms q̇ᵀ(½Ṁ − C)q̇·… do not cancel, so the "
@@ -845,6 +855,7 @@ def _check_vdot(ctx: AuditContext, tag: str, key: str, lyap: str
                ] if ok else []
         numbers["Vdot_at_witness"] = v
         return _finding(
+            _lyap_id("vdot_43", lyap),
             f"(43) V̇ ≤ 0 ({lyap})", "(43)", "COUNTEREXAMPLE" if ok else "INCONCLUSIVE",
             SAMPLED,
             f"V̇ = a(q) + b(q)ᵀq̇ + q̇ᵀQ(q)q̇ and Q(q) has the eigenvalue "
@@ -887,7 +898,8 @@ def _check_vdot(ctx: AuditContext, tag: str, key: str, lyap: str
               f"starts). " + (found or "No state with V̇ > 0 was found (not a proof)."))
     status = "COUNTEREXAMPLE" if res.confirmed else (
         "OK" if res.best_value <= 0 else "INCONCLUSIVE")
-    return _finding(f"(43) V̇ ≤ 0 ({lyap})", "(43)", status, SAMPLED, detail, numbers,
+    return _finding(_lyap_id("vdot_43", lyap), f"(43) V̇ ≤ 0 ({lyap})", "(43)", status,
+                    SAMPLED, detail, numbers,
                     ctx.state(q, qd)), cex
 
 
@@ -938,7 +950,7 @@ def check_falsification(ctx: AuditContext) -> tuple[list[AuditFinding], list[Cou
     status = "COUNTEREXAMPLE" if res.confirmed else ("OK" if res.best_value < 0
                                                      else "INCONCLUSIVE")
     out.append(_finding(
-        "(35) V > 0 (path-integral V)", "(35)", status, SAMPLED,
+        "v_positive_35", "(35) V > 0 (path-integral V)", "(35)", status, SAMPLED,
         f"V = V0 + U with V0 quadratic in q̇ (Hessian M), so min over q̇ of V0 at fixed q is "
         f"V0(q, −αĴ⁻¹s) = Φ(q) − ½α²sᵀĴ⁻ᵀMĴ⁻¹s, Φ the line integral of (36) along the segment "
         f"from q_e; U ≥ 0 is checked separately. Smallest value of that minimum over Ω relative "
@@ -963,7 +975,8 @@ def _check_U(ctx: AuditContext) -> tuple[AuditFinding, list[Counterexample]]:
         ratio = Uv / np.maximum(np.sum(P * P, 1), 1e-300)
         k = int(np.argmin(ratio))
         return _finding(
-            "(30) U(ϖ) > 0 (Proposition 2)", "(30)", "OK" if ratio[k] > 0 else "INCONCLUSIVE",
+        "u_positive_30",
+        "(30) U(ϖ) > 0 (Proposition 2)", "(30)", "OK" if ratio[k] > 0 else "INCONCLUSIVE",
             SAMPLED,
             f"w_0 of (27) exists ({np.round(st.w0, 6).tolist()}); min U/‖ϖ‖² over "
             f"{P.shape[0]} samples with |ϖ_i| ≤ {ctx.varpi_max:g}: {_fmt(float(ratio[k]))}.",
@@ -988,6 +1001,7 @@ def _check_U(ctx: AuditContext) -> tuple[AuditFinding, list[Counterexample]]:
             f"{[i + 1 for i in bad]}, so the closed loop has no equilibrium with x̃ = 0 and U "
             f"of (29) is unbounded below"))
     return _finding(
+        "u_positive_30",
         "(30) U(ϖ) > 0 (Proposition 2)", "(30)", "COUNTEREXAMPLE" if ok else "INCONCLUSIVE",
         SAMPLED,
         f"(27) s_I(w_0) = −K_I⁻¹Ĵ⁻ᵀ(q_e)g(q_e) = {np.round(target, 6).tolist()} has no solution "
@@ -1040,9 +1054,11 @@ def check_simulations(ctx: AuditContext, simulations: Sequence | None
         label = (f"{r.scheme}, saturation {'on' if sw.get('saturation') else 'off'}"
                  + (", with friction/disturbance/noise" if perturbed else ""))
         name = f"V along the simulation ({label})"
+        fid = (f"simulation_{r.scheme}_saturation_{'on' if sw.get('saturation') else 'off'}"
+               + ("_perturbed" if perturbed else ""))
         k = r.t.size
         if k < 2:
-            out.append(_finding(name, "(43)", "INCONCLUSIVE", SAMPLED, "empty trajectory"))
+            out.append(_finding(fid, name, "(43)", "INCONCLUSIVE", SAMPLED, "empty trajectory"))
             continue
         idx = np.arange(0, k, max(1, k // SIM_POINTS))
         Q, D, W = r.q[idx], r.qd[idx], r.w[idx]
@@ -1145,7 +1161,7 @@ def check_simulations(ctx: AuditContext, simulations: Sequence | None
             parts.append(f"The run leaves Ω at t = {t_exit:.4g} s; only states in Ω (the proof's "
                          f"domain) count.")
         wj = j + 1 if j is not None else 0
-        out.append(_finding(name, "(43)", status, SAMPLED, " ".join(parts), numbers,
+        out.append(_finding(fid, name, "(43)", status, SAMPLED, " ".join(parts), numbers,
                             ctx.state(Q[wj], D[wj], W[wj])))
     return out, cex
 
@@ -1156,7 +1172,8 @@ def run_checks(ctx: AuditContext, simulations: Sequence | None):
     seconds per group)."""
     seconds = dict(ctx.seconds)
     if ctx.setup is None or ctx.why_unavailable:
-        f = _finding("audit of the Lyapunov argument", "(35)-(43)", "INCONCLUSIVE", SAMPLED,
+        f = _finding("unavailable", "audit of the Lyapunov argument", "(35)-(43)",
+                     "INCONCLUSIVE", SAMPLED,
                      f"The audit needs q_e and Ω: {ctx.why_unavailable}.")
         return [f], [], [], seconds
     findings: list[AuditFinding] = []
@@ -1164,7 +1181,7 @@ def run_checks(ctx: AuditContext, simulations: Sequence | None):
     viol: list[Counterexample] = []
     if ctx.config.controller.law != "rnpid":
         findings.append(_finding(
-            "law audited", "(20)-(21)", "OK", SYMBOLIC,
+        "law", "law audited", "(20)-(21)", "OK", SYMBOLIC,
             f"The configuration's law is {ctx.config.controller.law!r}; Theorem 1 and its proof "
             f"are about (20)/(21), which is what is audited (with the configuration's gains, "
             f"shapings and Ĵ)."))

@@ -39,6 +39,7 @@ class AuditFinding:
     detail: str
     numbers: dict[str, Any] = field(default_factory=dict)
     witness: dict[str, Any] | None = None
+    id: str = ""
 
 
 @dataclass(frozen=True)
@@ -83,12 +84,12 @@ class AuditResult:
         """Whether a re-checked state with V̇ > 0 or V ≤ 0 was found."""
         return bool(self.counterexamples)
 
-    def finding(self, name: str) -> AuditFinding:
-        """The finding called ``name`` (KeyError if there is none)."""
+    def finding(self, finding_id: str) -> AuditFinding:
+        """The finding with the stable id ``finding_id`` (KeyError if there is none)."""
         for f in self.findings:
-            if f.name == name:
+            if f.id == finding_id:
                 return f
-        raise KeyError(name)
+        raise KeyError(finding_id)
 
     def to_json(self) -> dict[str, Any]:
         """Plain JSON values (enums by value, no NaN or infinity)."""

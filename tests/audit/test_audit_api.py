@@ -50,7 +50,7 @@ def test_thorough_audit_of_the_certified_example_with_default_settings():
     ver = verify(config, model, checks)
     res = audit(config, model, ver, thorough=True)
     assert res.counterexamples == ()
-    f = res.finding("α of the K_v term survives into (37)")
+    f = res.finding("alpha_37")
     assert f.method == "rigorous" and f.numbers["corrected_33_inf_rigorous_lower"] > 0
     sims = [g for g in res.findings if g.name.startswith("V along")]
     assert len(sims) == 6 and all(g.status is AuditStatus.OK for g in sims)

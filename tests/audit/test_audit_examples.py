@@ -50,18 +50,28 @@ def _light_g(q):
 
 
 # ------------------------------------------------------------------------------- both
+# The gaps every design has (the closing findings of the audit), and the re-checked
+# counterexamples of each example: none for the certified design, five for Case 1.
+COMMON_GAPS = ("gradient_kv", "v0_well_defined", "alpha_37", "hessian_37", "derivative_38",
+               "derivative_39")
+COUNTEREXAMPLES = {"certified_audit": 0, "paper_audit": 5}
+
+
 @pytest.mark.parametrize("which", ["certified_audit", "paper_audit"])
 def test_result_is_plain_json_and_has_one_finding_per_step(which, request):
     res = request.getfixturevalue(which).result
-    text = json.dumps(res.to_json(), allow_nan=False)
-    assert "COUNTEREXAMPLE" in text or "GAP" in text
-    names = [f.name for f in res.findings]
-    assert len(names) == len(set(names)) or any("simulation" in n for n in names)
-    for f in res.findings:
-        assert f.method in ("symbolic", "rigorous", "sampled")
-        assert f.status in set(AuditStatus)
+    back = json.loads(json.dumps(res.to_json(), allow_nan=False))
+    assert [f["id"] for f in back["findings"]] == [f.id for f in res.findings]
+    ids = [f.id for f in res.findings]
+    assert len(ids) == len(set(ids)) and all(ids)
+    for fid in COMMON_GAPS:
+        assert res.finding(fid).status is GAP, fid
+    assert res.finding("bound_41_printed").status is CEX   # (41) lacks its factor ‖q̇‖²
+    assert res.finding("bound_41").status is OK
+    assert len(res.counterexamples) == COUNTEREXAMPLES[which]
+    assert res.conclusion_refuted is (COUNTEREXAMPLES[which] > 0)
+    assert {f.method for f in res.findings} <= {"symbolic", "rigorous", "sampled"}
     assert res.proof_holds is False           # V0 is not a function: a GAP in both
-    assert res.seconds["total"] > 0
 
 
 @pytest.mark.parametrize("which", ["certified_audit", "paper_audit"])
@@ -70,39 +80,39 @@ def test_v0_is_not_a_function_but_gravity_term_is_a_gradient(which, request):
     errors only and absolute angles Ĵ = J·diag(l̂_i/l_i), so Ĵ⁻ᵀg is a gradient."""
     a = request.getfixturevalue(which)
     res = a.result
-    kv = res.finding("Ĵ⁻ᵀK_vĴ⁻¹s(x̃) is a gradient field")
+    kv = res.finding("gradient_kv")
     assert kv.status is GAP
     assert kv.numbers["recheck_abs"] == pytest.approx(kv.numbers["sampled_abs"], rel=1e-9)
     assert kv.numbers["special_case_J_equals_Jhat_rel"] > 0.1     # not a gradient with Ĵ = J
-    v0 = res.finding("V0 of (36) is well defined")
+    v0 = res.finding("v0_well_defined")
     assert v0.status is GAP and abs(v0.numbers["circulation"]) > 0
-    ups = res.finding("Ĵ⁻ᵀ(q)g(q) − Ĵ⁻ᵀ(q_e)g(q_e) is a gradient field")
+    ups = res.finding("gradient_ups")
     assert ups.status is OK and ups.numbers["sampled_rel"] < 1e-12
     true, est = a.config.kinematics.lengths, a.config.estimate.lengths
     assert ups.numbers["J_inv_Jhat_diagonal"] == pytest.approx([e / t for e, t in
                                                                 zip(est, true)])
-    assert res.finding("K_p s(x̃) is a gradient field").status is OK       # K_p diagonal
-    assert res.finding("K_IΨ(ϖ) is a gradient field (29)").status is OK
+    assert res.finding("gradient_kp").status is OK       # K_p diagonal
+    assert res.finding("gradient_psi").status is OK
 
 
 @pytest.mark.parametrize("which", ["certified_audit", "paper_audit"])
 def test_derivative_findings(which, request):
     res = request.getfixturevalue(which).result
-    f38 = res.finding("(38) is the time derivative of (35)-(36)")
+    f38 = res.finding("derivative_38")
     assert f38.status is GAP and f38.method == "symbolic"
     assert f38.numbers["symbolic_V38_identity"] and f38.numbers["identity_residual_rel"] < 1e-9
     assert f38.numbers["max_abs_missing_cross"] > 0 and f38.numbers["max_abs_U_discrepancy"] > 0
-    f39 = res.finding("(39) is V̇ along the closed loop (24)")
+    f39 = res.finding("derivative_39")
     assert f39.numbers["symbolic_psi_cancels"] and f39.numbers["max_abs_dVdot_dw"] < 1e-9
-    assert res.finding("(24) is the arm (3) under the law (20)").status is OK
-    assert res.finding("(40) bounds ẋᵀT_sĴ⁻ᵀMq̇").numbers["max_ratio"] <= 1
-    f41 = res.finding("(41) as printed")
+    assert res.finding("closed_loop_24").status is OK
+    assert res.finding("bound_40").numbers["max_ratio"] <= 1
+    f41 = res.finding("bound_41_printed")
     assert f41.status is CEX
     r = f41.numbers["r_star"]
     assert 0 < r <= 1 and f41.numbers["threshold_qd_norm"] == pytest.approx(1 / math.sqrt(r))
     assert f41.numbers["witness_ratio"] == pytest.approx(4.0, rel=1e-9)
     assert np.linalg.norm(f41.witness["qd"]) == pytest.approx(2 / math.sqrt(r), rel=1e-12)
-    assert res.finding("(41) with the factor ‖q̇‖²").status is OK
+    assert res.finding("bound_41").status is OK
     assert [v.step for v in res.bound_violations] == ["(41)"]
 
 
@@ -114,13 +124,13 @@ def test_certified_example_has_no_counterexample(certified_audit):
     assert a.verification.verdict is Verdict.CERTIFIED
     res = a.result
     assert res.counterexamples == () and not res.conclusion_refuted
-    for name in ("(43) V̇ ≤ 0 (proof's gradient field)", "(43) V̇ ≤ 0 (path-integral V)"):
-        f = res.finding(name)
+    for fid in ("vdot_43_G", "vdot_43_path"):
+        f = res.finding(fid)
         assert f.status is OK
         assert f.numbers["max_lambda_Q"] < 0 and f.numbers["max_sup_Vdot_over_dq2"] < 0
-    assert res.finding("(35) V > 0 (path-integral V)").numbers["min_V0_over_dq2"] > 0
-    for name in ("(42) bounds V̇ (proof's gradient field)", "(42) bounds V̇ (path-integral V)"):
-        assert res.finding(name).numbers["max_normalised_excess"] < 0
+    assert res.finding("v_positive_35").numbers["min_V0_over_dq2"] > 0
+    for fid in ("bound_42_G", "bound_42_path"):
+        assert res.finding(fid).numbers["max_normalised_excess"] < 0
 
 
 def test_certified_w0_and_the_u_discrepancy(certified_audit):
@@ -130,9 +140,9 @@ def test_certified_w0_and_the_u_discrepancy(certified_audit):
     q_e = np.asarray(res.settings["q_e"])
     c_e = np.linalg.solve(_light_J(q_e, 0.51, 0.39).T, _light_g(q_e))
     w0 = -c_e / 10.0
-    f30 = res.finding("(30) U(ϖ) > 0 (Proposition 2)")
+    f30 = res.finding("u_positive_30")
     assert f30.status is OK and f30.numbers["w0"] == pytest.approx(w0, rel=1e-9)
-    f38 = res.finding("(38) is the time derivative of (35)-(36)")
+    f38 = res.finding("derivative_38")
     st = f38.witness
     q, qd, w = (np.asarray(st[k]) for k in ("q", "qd", "w"))
     dJ = _light_J(q) - _light_J(q, 0.51, 0.39)
@@ -147,14 +157,14 @@ def test_certified_alpha_and_T_s_findings(certified_audit):
     sampled value); with the α that (36) implies it is still positive. Ω never leaves the
     linear zone of s (|x̃_i| < ε = 0.3 on a dense grid), so T_s = diag(ρ) on Ω."""
     a = certified_audit
-    f = a.result.finding("α of the K_v term survives into (37)")
+    f = a.result.finding("alpha_37")
     assert f.status is GAP
     margin33 = next(c for c in a.verification.conditions if c.equation == "(33)").margin
     assert f.numbers["printed_33_min_lambda"] >= margin33 * (1 - 1e-9)
     assert 0 < f.numbers["corrected_33_min_lambda"] < f.numbers["printed_33_min_lambda"]
     assert f.numbers["corrected_33_lambda_min_rigorous_lower_at_witness"] == pytest.approx(
         f.numbers["corrected_33_min_lambda"], rel=1e-9)
-    t = a.result.finding("T_s = 0 outside the linear zone in (33)/(37)")
+    t = a.result.finding("ts_zero_33")
     assert t.status is OK and t.numbers["fraction_of_Omega_saturated"] == 0
     assert t.numbers["worst_partial_pattern_min_lambda_sym_37"] < 0   # indefinite if it did
     g = np.linspace(0, 1, 121)
@@ -167,7 +177,7 @@ def test_certified_alpha_and_T_s_findings(certified_audit):
 
 
 def test_certified_simulations_decrease_v(certified_audit):
-    sims = [f for f in certified_audit.result.findings if f.name.startswith("V along")]
+    sims = [f for f in certified_audit.result.findings if f.id.startswith("simulation_")]
     assert len(sims) == 2
     for f in sims:
         assert f.status is OK
@@ -187,7 +197,7 @@ def test_paper_case_counterexamples_are_rechecked(paper_audit):
         assert c.value > 0 and c.recheck == "mpmath, 50 digits"
         assert a.verification.region.contains_point(c.state["q"])
     assert a.result.conclusion_refuted
-    assert a.result.finding("law audited").status is OK      # (46) configured, (20) audited
+    assert a.result.finding("law").status is OK      # (46) configured, (20) audited
 
 
 def test_paper_case_unbounded_vdot_matches_the_certificate(paper_audit):
@@ -196,7 +206,7 @@ def test_paper_case_unbounded_vdot_matches_the_certificate(paper_audit):
     a = paper_audit
     cond = next(c for c in a.verification.conditions if c.equation == "(34): K_v − αηI > 0")
     assert cond.status is Status.FAILS
-    f = a.result.finding("(43) V̇ ≤ 0 (proof's gradient field)")
+    f = a.result.finding("vdot_43_G")
     assert f.status is CEX and f.numbers["max_lambda_Q"] > 0
 
 
@@ -204,7 +214,7 @@ def test_paper_case_41_witness_by_closed_form(paper_audit):
     """|q̇ᵀCᵀĴ⁻¹s| with C(q, q̇)q̇ = 3.2 sin(q1 − q2)[q̇2², −q̇1²] and the printed Ĵ, against
     k_c ρ̄ ε̄ √2 ‖Ĵ⁻¹(q)‖ with ρ̄ = 20, ε̄ = 0.5 and k_c from the certificate."""
     a = paper_audit
-    f = a.result.finding("(41) as printed")
+    f = a.result.finding("bound_41_printed")
     q, qd = np.asarray(f.witness["q"]), np.asarray(f.witness["qd"])
     q_e = np.asarray(a.result.settings["q_e"])
     s = 20 * _clip(_paper_x(q) - _paper_x(q_e), 0.5)
@@ -225,12 +235,12 @@ def test_paper_case_u_discrepancy_and_missing_w0(paper_audit):
     res = paper_audit.result
     q_e = np.asarray(res.settings["q_e"])
     c_e = np.linalg.solve(_paper_Jhat(q_e).T, _paper_g(q_e))
-    f30 = res.finding("(30) U(ϖ) > 0 (Proposition 2)")
+    f30 = res.finding("u_positive_30")
     assert f30.status is CEX
     assert f30.numbers["target_s_I_w0"] == pytest.approx(-c_e, rel=1e-9)
     assert np.all(np.abs(c_e) > 15) and f30.numbers["axes_without_w0"] == [1, 2]
     assert f30.numbers["U_at_witness"] < 0
-    f38 = res.finding("(38) is the time derivative of (35)-(36)")
+    f38 = res.finding("derivative_38")
     q, qd, w = (np.asarray(f38.witness[k]) for k in ("q", "qd", "w"))
     dJ = 0.1 * np.array([[-math.cos(q[0]), math.cos(q[1])], [math.sin(q[0]), -math.sin(q[1])]])
     psi = 3 * _clip(w, 5.0) + c_e
@@ -240,7 +250,7 @@ def test_paper_case_u_discrepancy_and_missing_w0(paper_audit):
 def test_paper_case_saturates_inside_omega(paper_audit):
     """ε = 0.5 m: Ω (q1 − q2 ≥ 0.1) reaches |x̃_i| > ε, where T_s,ii = 0 and (37) > 0 fails."""
     res = paper_audit.result
-    f = res.finding("T_s = 0 outside the linear zone in (33)/(37)")
+    f = res.finding("ts_zero_33")
     assert f.status is GAP and 0 < f.numbers["fraction_of_Omega_saturated"] < 1
     q_e = np.asarray(res.settings["q_e"])
     corner = np.array([0.2, -0.3])      # a vertex of Ω
@@ -256,8 +266,8 @@ def test_given_simulations_of_other_schemes_are_checked_only_at_their_states(cer
     run = simulate(a.model, a.config, "rnpid_simplified", "perturbed",
                    options=SimOptions(t_final=2.0))
     res = audit_with(a, simulations=[run], samples=200)
-    (f,) = [g for g in res.findings if g.name.startswith("V along")]
-    assert "with friction/disturbance/noise" in f.name
+    (f,) = [g for g in res.findings if g.id.startswith("simulation_")]
+    assert f.id == "simulation_rnpid_simplified_saturation_on_perturbed"
     assert "max_V_increase" not in f.numbers and "max_dVdt_along_run" not in f.numbers
     assert f.numbers["max_Vdot_path_theorem_loop"] < 0
     assert f.status is OK

@@ -54,13 +54,26 @@ def test_paper_case_writes_certificate_and_bad_input_keeps_it(tmp_path, capsys):
     cfg = tmp_path / "case.toml"
     shutil.copy(EXAMPLES / "paper_case1.toml", cfg)
     code = main([str(cfg), "--out", str(out), "--quiet", "--no-sim", "--no-maps", "--no-audit",
-                 "--no-report"])
-    assert code in (0, 1)
+                 "--no-report", "--no-design"])
+    assert code == 1                                   # Section 4, Case 1 is VIOLATED
+    printed = capsys.readouterr().out
     cert_path = out / "certificate.json"
     cert = json.loads(cert_path.read_text())
-    assert cert["verdict"] in ("CERTIFIED", "VIOLATED", "INCONCLUSIVE")
-    names = {c["name"]: c["status"] for c in cert["model_checks"]}
-    assert names["skew-symmetry of Ṁ − 2C (printed C)"] == "FAIL"
+    assert cert["verdict"] == "VIOLATED"
+    checks = {c["id"]: c["status"] for c in cert["model_checks"]}
+    assert checks["skew_printed"] == "FAIL" and checks["skew_christoffel"] == "PASS"
+    conds = {c["id"]: c for c in cert["conditions"]}
+    assert conds["28"]["status"] == "FAILS" and conds["52"]["status"] == "HOLDS"
+    assert conds["34"]["ratio"] == 0.0 and conds["34"]["actual"] == 0.0   # no p works
+    assert conds["34_damping"]["required"] == pytest.approx(3072, rel=2e-3)   # αη
+    assert conds["34_damping"]["actual"] == 30.0                            # λ_min(K_v)
+    # the first lines after the verdict are the summary, then an aligned conditions table
+    lines = printed.splitlines()
+    assert lines[0] == "verdict: VIOLATED"
+    assert lines[1].strip() == cert["summary"][0]
+    header = next(ln for ln in lines if "required" in ln and "actual" in ln)
+    assert header.split() == ["condition", "status", "required", "actual", "ratio", "best",
+                              "fix"]
     before = cert_path.read_bytes()
     cfg.write_text(cfg.read_text().replace("alpha = 2.0", "alpha = -2.0"))
     assert main([str(cfg), "--out", str(out), "--quiet"]) == 2

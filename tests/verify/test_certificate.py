@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 import sympy as sp
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from rnpid_verify.certificate import ConstantBound, Status, Verdict
@@ -86,12 +86,86 @@ def test_paper_case1_equilibrium(paper1):
 
 
 def test_paper_case1_verdict_and_the_reasons(paper1):
-    _, _, v = paper1
-    cond = {c.equation: c for c in v.conditions}
+    config, _, v = paper1
     assert v.verdict is Verdict.VIOLATED
-    # (28): |Ĵ⁻ᵀ(q_e)g(q_e)| exceeds m_I ε_I = 15 (K_I = I).
-    assert cond["(28)"].status is Status.FAILS
-    assert cond["(34)"].status is Status.FAILS
+    # (28): |K_I⁻¹Ĵ⁻ᵀ(q_e)g(q_e)| per axis against m_I ε_I = 3·5 = 15 (K_I = I). By hand:
+    # Ĵ(q_e) of Section 4 and g(q_e) = [78.4 sin q_e1, 4 sin q_e2].
+    qe = v.equilibrium.center
+    Jh = np.array([[0.9 * math.cos(qe[0]), 0.7 * math.cos(qe[1])],
+                   [-0.9 * math.sin(qe[0]), -0.7 * math.sin(qe[1])]])
+    level = np.abs(np.linalg.solve(Jh.T, [78.4 * math.sin(qe[0]), 4 * math.sin(qe[1])]))
+    c28 = v.condition("28")
+    assert c28.status is Status.FAILS
+    np.testing.assert_allclose(c28.required, level, rtol=1e-9)
+    assert c28.actual == [15.0, 15.0]
+    assert c28.ratio == pytest.approx(15.0 / level.max(), rel=1e-9)
+    # K_v − αηI > 0: αη ≈ 3072 against λ_min(K_v) = 30, ratio below 1 %.
+    damp = v.condition("34_damping")
+    assert damp.status is Status.FAILS and damp.actual == 30.0
+    assert damp.required == pytest.approx(2.0 * v.constants["eta"].upper, rel=1e-12)
+    assert damp.ratio == pytest.approx(30.0 / damp.required)
+    # (34): no p ≥ 0 works (K_p = 3 < μ̄), so the largest certifiable p is 0.
+    c34 = v.condition("34")
+    assert c34.status is Status.FAILS and c34.actual == 0.0 and c34.ratio == 0.0
+    assert c34.required == v.constants["p"].upper
+    assert v.condition("33").required == v.constants["mu_bar"].upper
+
+
+def test_paper_case1_summary_names_mu_bar_and_K_p(paper1):
+    from rnpid_verify import explain
+
+    config, _, v = paper1
+    lines = explain.summary(v.conditions, v.constants, 3.0)
+    mu = explain.fmt(v.constants["mu_bar"].upper)
+    assert mu == "288"
+    assert any(f"K_p = 3 must exceed μ̄ ≈ {mu} (96×)" in line for line in lines)
+    assert len(lines) == sum(c.status is not Status.HOLDS for c in v.conditions)
+
+
+def test_paper_case1_lists_q_e_and_the_mirror_configuration(paper1):
+    """x(q) = x_d with l1 = l2 = 0.8 m: q = (σ ± δ, σ ∓ δ), σ = atan2(1.2, 0.9),
+    δ = acos(1.5/1.6); q_e on the branch q2 < q1 lies in Ω, the mirror does not."""
+    _, _, v = paper1
+    sols = v.assumption("unique_equilibrium").data["solutions"]
+    sigma, delta = math.atan2(1.2, 0.9), math.acos(1.5 / 1.6)
+    by_role = {s["role"]: s for s in sols}
+    assert set(by_role) == {"q_e", "mirror"}
+    np.testing.assert_allclose(by_role["q_e"]["q"], [sigma + delta, sigma - delta], atol=1e-9)
+    np.testing.assert_allclose(by_role["mirror"]["q"], [sigma - delta, sigma + delta],
+                               atol=1e-9)
+    assert by_role["q_e"]["in_workspace"] and not by_role["mirror"]["in_workspace"]
+    assert all(s["isolated"] for s in sols)
+
+
+def test_an_invalid_model_gives_inconclusive_not_violated():
+    """The printed C of Section 4 fails (7); with C_source = "printed" the model the proof
+    assumes is invalid: neither VIOLATED nor CERTIFIED."""
+    data = load_example_dict("paper_case1.toml")
+    data["arm"]["C_source"] = "printed"
+    data["verify"]["relative_tolerance"] = 1e-2
+    _, _, v = _verify(data)
+    props = v.assumption("model_properties")
+    assert props.status is Status.FAILS
+    assert v.verdict is Verdict.INCONCLUSIVE
+    assert v.verdict_reason.startswith("the model itself is invalid")
+    assert any(c.status is Status.FAILS for c in v.conditions)  # it would be VIOLATED
+
+
+def test_a_printed_jacobian_is_the_one_certified_when_selected(paper_case1_dict):
+    d = paper_case1_dict
+    d["estimate"]["jacobian_printed"] = [["0.95*cos(q1)", "0.7*cos(q2)"],
+                                         ["-0.95*sin(q1)", "-0.7*sin(q2)"]]
+    d["estimate"]["jacobian_source"] = "printed"
+    config = parse_config(d)
+    model = build_model(config)
+    q1, q2 = model.q
+    assert sp.simplify(model.Jhat[0, 0] - sp.Rational(95, 100) * sp.cos(q1)) == 0
+    assert sp.simplify(model.Jhat_derived[0, 0] - sp.Rational(9, 10) * sp.cos(q1)) == 0
+    checks = {c.id: c for c in model_checks(model, [(0.2, 1.6), (-0.3, 0.9)])}
+    assert checks["Jhat_printed_matches"].status.value == "FAIL"
+    with pytest.raises(Exception, match="jacobian_source"):
+        d["estimate"].pop("jacobian_printed")
+        parse_config(d)
 
 
 # --- soundness: rigorous bounds dominate dense samples, lower values are attained ---------
@@ -156,7 +230,7 @@ def test_raising_p_in_the_config_never_certifies():
     data["estimate"]["p"] = 5.0
     _, _, v = _verify(data)
     assert v.verdict is not Verdict.CERTIFIED
-    assert {c.equation: c.status for c in v.conditions}["(34)"] is Status.FAILS
+    assert v.condition("34").status is Status.FAILS
 
 
 def test_verdict_rules():
@@ -179,22 +253,23 @@ def test_certified_example_is_certified_with_positive_margins(certified):
     assert all(a.status is Status.HOLDS for a in v.assumptions)
     for c in v.conditions:
         assert c.status is Status.HOLDS
-        assert c.margin is None or c.margin > 0, c.equation
+        assert c.margin is None or c.margin > 0, c.id
+        assert c.ratio is None or c.ratio > 1, c.id      # ratio > 1 exactly where it holds
+    assert v.condition("34").actual > v.condition("34").required   # p_max above p
     assert all(b.rigorous for k, b in v.constants.items())
 
 
 def test_violated_example_is_not_certified():
     _, _, v = _verify(load_example_dict("violated_two_link.toml"))
     assert v.verdict is Verdict.VIOLATED
-    assert {c.equation: c.status for c in v.conditions}["(34)"] is Status.FAILS
+    assert v.condition("34").status is Status.FAILS
 
 
 def test_workspace_through_a_singularity_has_no_finite_supremum():
     data = load_example_dict("certified_two_link.toml")
     data["workspace"] = {"q_lower": [0.0, 0.0], "q_upper": [1.2, 0.6]}  # contains q1 = q2
     _, _, v = _verify(data)
-    nonsing = {a.name: a.status for a in v.assumptions}
-    assert nonsing["Ĵ(q) nonsingular on Ω"] in (Status.FAILS, Status.INCONCLUSIVE)
+    assert v.assumption("Jhat_nonsingular").status in (Status.FAILS, Status.INCONCLUSIVE)
     assert v.verdict is not Verdict.CERTIFIED
     assert all(c.upper is None for c in v.constants.values())
 
@@ -221,8 +296,7 @@ def test_constants_on_random_sub_boxes_dominate_samples(paper1, lo, size, name):
     region = Region(Box(lower, upper), model.q, v.region.constraints)
     Z = np.random.default_rng(0).uniform(lower, upper, (4000, 2))
     Z = Z[region.feasible_mask(Z)]
-    if not len(Z):
-        return
+    assume(len(Z) > 0)
     engine = ConstantsEngine(config, model, v.quantities, region, v.equilibrium.center)
     c = engine.get(name)
     exprs = {"p": v.quantities.jacobian_error, "sup_norm_Jhat_T": model.Jhat.T,
