@@ -42,6 +42,8 @@ def fmt(x, digits: int = 3) -> str:
         return "∞" if x > 0 else "−∞"
     if math.isnan(x):
         return "n/a"
+    if 10 ** digits <= abs(x) < 1e6:     # 3072 rather than 3.07e+03
+        return f"{x:.0f}"
     return f"{x:.{digits}g}"
 
 
