@@ -72,11 +72,22 @@ def _quiet(stage: str, fraction: float, message: str) -> None:
     pass
 
 
-def _simulations(model: ArmModel, config: Config, progress: Progress):
+def _simulations(model: ArmModel, config: Config, ver: Verification, progress: Progress):
     from .sim import paper_case, paper_claims, run_paper_section4
+    from .sim.metrics import run_facts
 
     progress("simulate", 0.0, "closed-loop runs (CasADi): schemes × scenarios")
     results = run_paper_section4(model, config)
+    refs = {}
+    if ver.equilibrium is not None and ver.equilibrium.balls:
+        refs["q_e"] = np.asarray(ver.equilibrium.center, float)
+    eq = ver.assumption("unique_equilibrium")
+    for sol in (eq.data.get("solutions", []) if eq is not None else []):
+        if sol["role"] == "mirror":
+            refs.setdefault("mirror", np.asarray(sol["q"], float))
+    results = [dataclasses.replace(r, facts=run_facts(r, config.task.x_d,
+                                                      ver.region.feasible_mask, refs))
+               for r in results]
     ok = sum(r.success for r in results)
     progress("simulate", 1.0, f"{len(results)} runs, {ok} succeeded")
     claims = paper_claims(results) if paper_case(config) else []
@@ -230,7 +241,7 @@ def run(config: Config, config_sha256: str, progress: Progress = _quiet,
     sims, claims = [], []
     if stages.simulate and config.simulation.schemes:
         t0 = time.perf_counter()
-        sims, claims = _simulations(model, config, progress)
+        sims, claims = _simulations(model, config, ver, progress)
         timings["simulate"] = time.perf_counter() - t0
 
     campaign = None

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 
 import sympy as sp
 
-__all__ = ["link_angles", "forward_kinematics", "jacobian", "planar_dynamics",
+__all__ = ["link_angles", "link_points", "forward_kinematics", "jacobian", "planar_dynamics",
            "christoffel_C", "rotation"]
 
 
@@ -33,6 +33,19 @@ def rotation(angle: sp.Expr) -> sp.Matrix:
     return sp.Matrix([[sp.cos(angle), -sp.sin(angle)], [sp.sin(angle), sp.cos(angle)]])
 
 
+def link_points(lengths: Sequence[sp.Expr], q: Sequence[sp.Symbol], angles: str,
+                convention: str, frame_rotation: sp.Expr = sp.S.Zero) -> sp.Matrix:
+    """The planar positions of the base, each joint and the tip, as the columns of a
+    2×(n+1) matrix (the tip is the last column)."""
+    thetas = link_angles(q, angles)
+    points = [sp.zeros(2, 1)]
+    for length, theta in zip(lengths, thetas):
+        points.append(points[-1] + length * _direction(theta, convention))
+    if frame_rotation != 0:
+        points = [rotation(frame_rotation) * p for p in points]
+    return sp.Matrix.hstack(*points)
+
+
 def forward_kinematics(lengths: Sequence[sp.Expr], q: Sequence[sp.Symbol], angles: str,
                        convention: str, frame_rotation: sp.Expr = sp.S.Zero) -> sp.Matrix:
     """Task coordinates x(q): (x) for one link, (x, y) for two, (x, y, θ_n) for three.
@@ -40,10 +53,7 @@ def forward_kinematics(lengths: Sequence[sp.Expr], q: Sequence[sp.Symbol], angle
     ``frame_rotation`` rotates the measured position (Fig. 3(b)) and adds to θ_n.
     """
     thetas = link_angles(q, angles)
-    tip = sp.zeros(2, 1)
-    for length, theta in zip(lengths, thetas):
-        tip += length * _direction(theta, convention)
-    tip = rotation(frame_rotation) * tip if frame_rotation != 0 else tip
+    tip = link_points(lengths, q, angles, convention, frame_rotation)[:, -1]
     n = len(q)
     if n == 1:
         return sp.Matrix([tip[0]])

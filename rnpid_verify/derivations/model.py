@@ -18,7 +18,13 @@ from ..config import Config
 from ..errors import ModelError
 from ..expressions import parse_expression
 from .codegen import casadi_function, to_numpy
-from .mechanics import christoffel_C, forward_kinematics, jacobian, planar_dynamics
+from .mechanics import (
+    christoffel_C,
+    forward_kinematics,
+    jacobian,
+    link_points,
+    planar_dynamics,
+)
 
 __all__ = ["ArmModel", "ModelFunctions", "build_model", "joint_symbols", "exact"]
 
@@ -97,6 +103,16 @@ class ArmModel:
             args = list(self.q) + (list(self.qd) if name == "C" else [])
             self._cache[name] = to_numpy(args, getattr(self, name))
         return self._cache[name]
+
+    def link_points(self, q) -> np.ndarray:
+        """Base, joints and tip of the true arm at configuration q (shape (n,)): an array
+        (n + 1, 2) [m], from the same kinematics as x(q) (planar arms; the paper's or the
+        standard convention)."""
+        if "link_points" not in self._cache:
+            lengths = [exact(v) for v in self.lengths]
+            P = link_points(lengths, self.q, self.angles, self.convention)
+            self._cache["link_points"] = to_numpy(list(self.q), P)
+        return np.asarray(self._cache["link_points"](*np.asarray(q, float)), float).T
 
     def forward(self, q: np.ndarray) -> np.ndarray:
         """True task position x(q) for q of shape (n,) or (n, k)."""

@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 
 from ..derivations.model import ArmModel
-from .result import Metrics
+from .result import Metrics, RunFacts, SimResult
 from .tolerances import RISE_HIGH, RISE_LOW, SATURATION_REL_TOL, SETTLING_BAND, STEADY_STATE_WINDOW
 
-__all__ = ["compute_metrics", "saturated_mask", "windup_time", "min_abs_det_Jhat"]
+__all__ = ["compute_metrics", "saturated_mask", "windup_time", "min_abs_det_Jhat",
+           "run_facts", "decay_time_constant"]
 
 
 def saturated_mask(tau_cmd: np.ndarray, tau_max: np.ndarray) -> np.ndarray:
@@ -110,3 +111,36 @@ def compute_metrics(model: ArmModel, t: np.ndarray, q: np.ndarray, x: np.ndarray
         error_envelope_ratio=_envelope_ratio(t, err),
         initial_error=float(e0),
     )
+
+
+def decay_time_constant(t: np.ndarray, err: np.ndarray) -> float | None:
+    """τ of a least-squares fit log ‖x̃‖ = a − t/τ over the second half of the run; None when
+    the error does not decay there (slope ≥ 0) or is zero."""
+    half = t >= t[0] + 0.5 * (t[-1] - t[0])
+    e = err[half]
+    if e.size < 8 or np.any(e <= 0) or not np.all(np.isfinite(e)):
+        return None
+    slope = np.polyfit(t[half], np.log(e), 1)[0]
+    return float(-1.0 / slope) if slope < 0 else None
+
+
+def run_facts(result: SimResult, x_d, inside, references: dict[str, np.ndarray]
+              ) -> RunFacts | None:
+    """The :class:`RunFacts` of a run; ``inside`` maps q rows (k, n) to booleans (q ∈ Ω),
+    ``references`` names the configurations to compare q(t_end) with."""
+    t, q = result.t, result.q
+    if t.size == 0:
+        return None
+    mask = np.asarray(inside(q), bool)
+    dur = _durations(t)
+    total = float(t[-1] - t[0])
+    frac = float((mask * dur).sum() / total) if total > 0 else float(mask[0])
+    exit_t = _first_time(t, ~mask)
+    dist = {name: float(np.linalg.norm(q[-1] - np.asarray(ref, float)))
+            for name, ref in references.items() if ref is not None}
+    nearest = min(dist, key=dist.get) if dist else ""
+    err = np.linalg.norm(result.x - np.asarray(x_d, float)[None, :], axis=1)
+    m = result.metrics
+    converged = bool(result.success and m is not None and m.settling_time is not None)
+    return RunFacts(frac, exit_t, tuple(float(v) for v in q[-1]), nearest, dist, converged,
+                    decay_time_constant(t, err))

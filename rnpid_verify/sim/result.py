@@ -15,7 +15,7 @@ import numpy as np
 
 from ..errors import RnpidError
 
-__all__ = ["SimStatus", "Metrics", "SimResult", "SimulationFailed"]
+__all__ = ["SimStatus", "Metrics", "RunFacts", "SimResult", "SimulationFailed"]
 
 
 class SimStatus(enum.Enum):
@@ -91,6 +91,28 @@ class Metrics:
                 for k, v in self.__dict__.items()}
 
 
+@dataclass(frozen=True)
+class RunFacts:
+    """Where a run went, against the workspace and the configurations it could rest at.
+
+    fraction_in_workspace: share of the run's time with q(t) in Ω (left-rectangle rule);
+    first_exit_time [s]: the first output time with q(t) outside Ω (None: never leaves);
+    final_q [rad]: q(t_end); nearest: the reference configuration (``"q_e"``, ``"mirror"``,
+    ...) closest to q(t_end), and distances [rad] to each, ‖q(t_end) − q_ref‖;
+    converged: the integration reached t_final, ‖x̃‖ settled into 2 % of ‖x̃(0)‖ and stays
+    there (``Metrics.settling_time`` is set); decay_time_constant [s]: τ of a fitted
+    ‖x̃(t)‖ ∝ exp(−t/τ) over the last half of the run (None when ‖x̃‖ does not decay there).
+    """
+
+    fraction_in_workspace: float
+    first_exit_time: float | None
+    final_q: tuple[float, ...]
+    nearest: str
+    distances: dict[str, float]
+    converged: bool
+    decay_time_constant: float | None
+
+
 _SERIES = ("t", "q", "qd", "x", "tau_cmd", "tau_app", "w", "s_I_w", "tau_d", "tau_f")
 
 
@@ -131,6 +153,7 @@ class SimResult:
     variant: str = "paper"
     paper_case: int | None = None
     config_name: str = ""
+    facts: RunFacts | None = None
 
     def __post_init__(self):
         for name in _SERIES:
