@@ -17,10 +17,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from rnpid_verify.audit import audit  # noqa: E402
 from rnpid_verify.config import load_config  # noqa: E402
 from rnpid_verify.derivations.checks import model_checks  # noqa: E402
 from rnpid_verify.derivations.model import build_model  # noqa: E402
-from rnpid_verify.audit import audit  # noqa: E402
 from rnpid_verify.verify.certify import verify  # noqa: E402
 
 EXAMPLES = ("certified_two_link", "paper_case1")

@@ -34,13 +34,14 @@ sys.path.insert(0, str(ROOT))
 
 from rnpid_verify.certificate import Verdict  # noqa: E402
 from rnpid_verify.config import load_config  # noqa: E402
-from rnpid_verify.verify.certify import verify  # noqa: E402
 from rnpid_verify.design import (  # noqa: E402
     MapAxis,
     MapContext,
     MapSpec,
     feasibility_map,
 )
+from rnpid_verify.design.maps import map_ranges  # noqa: E402
+from rnpid_verify.verify.certify import verify  # noqa: E402
 
 GOAL_SECONDS = 5.0
 
@@ -63,8 +64,9 @@ def main(argv=None) -> int:
     t = time.perf_counter()
     ctx = MapContext.build(config)
     t_ctx = time.perf_counter() - t
-    spec = MapSpec(f"{n}x{n} over (K_p, K_v)", MapAxis.log("K_p", *config.maps.K_p_range, n),
-                   MapAxis.log("K_v", *config.maps.K_v_range, n))
+    ranges = map_ranges(ctx)
+    spec = MapSpec(f"{n}x{n} over (K_p, K_v)", MapAxis.log("K_p", *ranges["K_p"], n),
+                   MapAxis.log("K_v", *ranges["K_v"], n))
     points = n * n
 
     t = time.perf_counter()
@@ -89,7 +91,7 @@ def main(argv=None) -> int:
         t = time.perf_counter()
         v = verify(cfg, ctx.model, list(ctx.checks))
         t_base.append(time.perf_counter() - t)
-        cert = {c.equation: c.status.value for c in v.conditions}
+        cert = {c.id: c.status.value for c in v.conditions}
         for lab, st in refined.statuses.items():
             if lab in cert and st[iy, ix] != "INCONCLUSIVE":
                 decided += 1
@@ -98,8 +100,8 @@ def main(argv=None) -> int:
     per_cert = float(np.mean(t_base))
 
     print(f"configuration: {config.name} ({args.config})")
-    print(f"map: {spec.name}, {points} points, log-spaced K_p in {config.maps.K_p_range}, "
-          f"K_v in {config.maps.K_v_range}")
+    print(f"map: {spec.name}, {points} points, log-spaced K_p in {ranges['K_p']}, "
+          f"K_v in {ranges['K_v']}")
     print(f"map context (Assumption 1 + workspace constants, once): {t_ctx:8.2f} s")
     print(f"first map (incl. one-off (33) set-up):                  {t_first:8.3f} s  "
           f"{points / t_first:12.0f} points/s")

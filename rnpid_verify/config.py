@@ -296,10 +296,20 @@ class Simulation(_Section):
 class Maps(_Section):
     enabled: bool = True
     resolution: Annotated[int, Field(ge=2, le=2000)] = 100
-    K_p_range: tuple[Positive, Positive] = (0.5, 200.0)
-    K_v_range: tuple[Positive, Positive] = (1.0, 400.0)
-    K_I_range: tuple[Positive, Positive] = (0.1, 10.0)
-    eps_I_range: tuple[Positive, Positive] = (0.1, 20.0)
+    # Axis ranges; None: derived from the certificate's constants, centred on the design
+    # (see rnpid_verify.design.maps.map_ranges).
+    K_p_range: tuple[Positive, Positive] | None = None
+    K_v_range: tuple[Positive, Positive] | None = None
+    K_I_range: tuple[Positive, Positive] | None = None
+    eps_I_range: tuple[Positive, Positive] | None = None
+
+    @model_validator(mode="after")
+    def _ordered_ranges(self):
+        for key in ("K_p_range", "K_v_range", "K_I_range", "eps_I_range"):
+            r = getattr(self, key)
+            if r is not None and not r[0] < r[1]:
+                raise _keyed(key, f"the lower end ({r[0]}) must be below the upper ({r[1]})")
+        return self
 
 
 class Report(_Section):

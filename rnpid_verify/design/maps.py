@@ -91,7 +91,7 @@ from .map_result import MapResult
 from .refine33 import Affine33, Shape33, ball_rows, exact_matrix, rayleigh, spread_picks
 
 __all__ = ["MapContext", "BBAnswer", "feasibility_map", "default_map_specs", "default_maps",
-           "DEFAULT_EXACT_BUDGET"]
+           "map_ranges", "DEFAULT_EXACT_BUDGET"]
 
 Progress = Callable[[float, str], None]
 
@@ -1091,17 +1091,60 @@ def feasibility_map(context: MapContext, spec: MapSpec, *, executor: Executor | 
                        progress).run()
 
 
-def default_map_specs(config: Config, resolution: int | None = None) -> list[MapSpec]:
-    """The two maps of every configuration (log-spaced axes over ``config.maps``):
+# Decades the derived axes extend beyond the design value and the value to beat.
+_RANGE_DECADES = 1.0
+
+
+def map_ranges(context: MapContext) -> dict[str, tuple[float, float]]:
+    """The (K_p, K_v, K_I, ε_I) axis ranges of the default maps: ``config.maps`` where set,
+    else from the certificate's constants, each range holding the design value and what it
+    must beat with a decade to spare on both sides — K_p up to 10·2μ̄ (μ̄ must be beaten by
+    K_p in (34)), K_v around αη (K_v − αηI > 0), K_I a factor 30 either way, ε_I around the
+    ε_I that (28) needs (|s_I(w₀)| / m_I)."""
+    cfg, b = context.config, context.basis
+    m = cfg.maps
+    c = context.constants
+    spread = 10.0 ** _RANGE_DECADES
+
+    def around(design: float, target: float | None, top: float = 1.0):
+        ref = [design] + ([target] if target is not None and math.isfinite(target)
+                          and target > 0 else [])
+        return min(ref) / spread, max(max(ref) * top, design) * spread
+
+    mu = c.get("mu_bar").upper if c.get("mu_bar") else None
+    eta = c.get("eta").upper if c.get("eta") else None
+    alpha = float(cfg.controller.alpha)
+    eps_need = None
+    if context.ready:
+        sid = next((i for i in map_ids(cfg) if i in ("28", "48_49", "48_50")), None)
+        if sid is not None:
+            lv = integral_levels(cfg, context.model, context.equilibrium.balls, sid)
+            m_I = cfg.shaping("s_I")["m"]
+            eps_need = max(float(v.mid()) / float(mi) for v, mi in zip(lv, m_I))
+    eps0 = b.v0["eps_I"] if math.isfinite(b.v0["eps_I"]) else (eps_need or 1.0)
+    derived = {
+        "K_p": around(b.k0["K_p"], None if mu is None else 2 * mu),
+        "K_v": around(b.k0["K_v"], None if eta is None else alpha * eta),
+        "K_I": (b.k0["K_I"] / 30.0, b.k0["K_I"] * 30.0),
+        "eps_I": around(eps0, eps_need),
+    }
+    given = {"K_p": m.K_p_range, "K_v": m.K_v_range, "K_I": m.K_I_range,
+             "eps_I": m.eps_I_range}
+    return {k: tuple(map(float, given[k])) if given[k] is not None else derived[k]
+            for k in derived}
+
+
+def default_map_specs(context: MapContext, resolution: int | None = None) -> list[MapSpec]:
+    """The two maps of every configuration (log-spaced axes over :func:`map_ranges`):
     (1) the largest certifiable p over (K_p, K_v); (2) (28)/(48) and the actuator margin
     (52)/(53) over (K_I, ε_I), Section 2.3's tuning band."""
-    m = config.maps
-    n = int(resolution or m.resolution)
+    r = map_ranges(context)
+    n = int(resolution or context.config.maps.resolution)
     return [
         MapSpec("largest certifiable p over (K_p, K_v)",
-                MapAxis.log("K_p", *m.K_p_range, n), MapAxis.log("K_v", *m.K_v_range, n)),
+                MapAxis.log("K_p", *r["K_p"], n), MapAxis.log("K_v", *r["K_v"], n)),
         MapSpec("integral bound and actuator margin over (K_I, ε_I)",
-                MapAxis.log("K_I", *m.K_I_range, n), MapAxis.log("eps_I", *m.eps_I_range, n)),
+                MapAxis.log("K_I", *r["K_I"], n), MapAxis.log("eps_I", *r["eps_I"], n)),
     ]
 
 
@@ -1109,7 +1152,7 @@ def default_maps(context: MapContext, *, executor: Executor | None = None,
                  resolution: int | None = None, exact_budget: int = DEFAULT_EXACT_BUDGET,
                  progress: Progress | None = None) -> list[MapResult]:
     """:func:`feasibility_map` of each of :func:`default_map_specs`."""
-    specs = default_map_specs(context.config, resolution)
+    specs = default_map_specs(context, resolution)
     out = []
     for k, spec in enumerate(specs):
         sub = (lambda f, msg, k=k, spec=spec: progress((k + f) / len(specs),

@@ -19,7 +19,7 @@ rigorous constants of the workspace), both conditions become linear matrix inequ
 
 The cost is stated by ``cost``: ``"largest_gain"`` minimises max(λ_M{K_p}, λ_M{K_v});
 ``"sum"`` minimises λ_M{K_p} + λ_M{K_v}; ``"trace"`` tr K_p + tr K_v. Gains are capped by
-``gain_cap`` (default: the upper ends of ``maps.K_p_range`` and ``maps.K_v_range``); the
+``gain_cap`` (default: the upper ends of the K_p and K_v axes of the default maps); the
 largest p needs such a cap, since Remark 5's limit is approached only as the gains grow
 (for scalar gains p < 1/sup‖Ĵ⁻¹‖).
 
@@ -42,6 +42,7 @@ from ..certificate import Status, Verdict
 from ..config import Config
 from ..errors import ConfigError
 from ..verify.conditions import kv_factor_33
+from .maps import map_ranges
 
 __all__ = ["SynthesisStatus", "GainSynthesis", "LargestP", "synthesize_gains",
            "largest_feasible_p"]
@@ -316,9 +317,9 @@ def _gain_spec(K: np.ndarray, structure: str):
 
 
 def _caps(context, gain_cap) -> tuple[float, float]:
-    m = context.config.maps
     if gain_cap is None:
-        return float(m.K_p_range[1]), float(m.K_v_range[1])
+        r = map_ranges(context)
+        return float(r["K_p"][1]), float(r["K_v"][1])
     if isinstance(gain_cap, (int, float)):
         return float(gain_cap), float(gain_cap)
     a, b = gain_cap

@@ -12,20 +12,32 @@ import pytest
 from rnpid_verify.certificate import Status
 from rnpid_verify.design import MapAxis, MapSpec, default_map_specs, feasibility_map
 from rnpid_verify.design.tuning import TuningStatus, eps_I_interval, tune_eps_I
-from rnpid_verify.verify.conditions import actuator_margin, condition_28, condition_48
+from rnpid_verify.verify.conditions import (
+    actuator_margin,
+    condition_28,
+    condition_48,
+    integral_levels,
+)
 
 
 @pytest.fixture(scope="module")
 def integral_map(certified_context):
-    spec = default_map_specs(certified_context.config, resolution=40)[1]
+    spec = default_map_specs(certified_context, resolution=40)[1]
     return feasibility_map(certified_context, spec)
 
 
 def test_default_integral_map_axes(certified_context, integral_map):
-    cfg = certified_context.config
+    """The axes come from the design (K_I = 10, ε_I = 2) and from what (28) needs
+    (ε_I ≥ 1.30 on axis 2): both lie inside, a decade from either end."""
     assert integral_map.x_param == "K_I" and integral_map.y_param == "eps_I"
-    assert integral_map.x[0] == pytest.approx(cfg.maps.K_I_range[0])
-    assert integral_map.y[-1] == pytest.approx(cfg.maps.eps_I_range[1])
+    assert integral_map.x[0] == pytest.approx(10.0 / 30)
+    assert integral_map.x[-1] == pytest.approx(300.0)
+    ctx = certified_context
+    need = max(float(v.mid()) for v in integral_levels(ctx.config, ctx.model,   # m_I = 1
+                                                      ctx.equilibrium.balls, "28"))
+    assert need == pytest.approx(1.3026, abs=1e-4)
+    assert integral_map.y[0] == pytest.approx(need / 10, rel=1e-6)
+    assert integral_map.y[-1] == pytest.approx(20.0)
     assert integral_map.design_point == (10.0, 2.0)
     assert set(integral_map.statuses) >= {"28", "52", "33", "34"}
 

@@ -11,27 +11,29 @@ import pytest
 
 from rnpid_verify.certificate import Status, Verdict
 from rnpid_verify.design import MapAxis, MapSpec, feasibility_map
+from rnpid_verify.design.maps import map_ranges
 from rnpid_verify.verify.certify import decide_conditions, verify
 from rnpid_verify.verify.conditions import condition_33
 
 CLOSED_FORM = ("28", "52", "34_damping", "34")
 
 
-def _spec(cfg):
-    return MapSpec("K_p, K_v", MapAxis.log("K_p", *cfg.maps.K_p_range, 24),
-                   MapAxis.log("K_v", *cfg.maps.K_v_range, 24))
+def _spec(ctx):
+    r = map_ranges(ctx)
+    return MapSpec("K_p, K_v", MapAxis.log("K_p", *r["K_p"], 24),
+                   MapAxis.log("K_v", *r["K_v"], 24))
 
 
 @pytest.fixture(scope="module")
 def kpkv_map(certified_context):
     """With branch-and-bound refinement of (33) (the default budget)."""
-    return feasibility_map(certified_context, _spec(certified_context.config))
+    return feasibility_map(certified_context, _spec(certified_context))
 
 
 @pytest.fixture(scope="module")
 def kpkv_map_cheap(certified_context):
     """Cheap tests only."""
-    return feasibility_map(certified_context, _spec(certified_context.config), exact_budget=0)
+    return feasibility_map(certified_context, _spec(certified_context), exact_budget=0)
 
 
 def _boundary_points(res, label, k=2):
@@ -50,7 +52,6 @@ def _boundary_points(res, label, k=2):
 def kpki_map(certified_context):
     """K_p and K_I leave every workspace constant as it is (μ̄, η, λ̄ do not depend on them),
     so the certificate at a map point is decide_conditions with the context's constants."""
-    cfg = certified_context.config
     return feasibility_map(certified_context, MapSpec(
         "K_p, K_I", MapAxis.log("K_p", 5.0, 2000.0, 15), MapAxis.log("K_I", 0.5, 200.0, 9)))
 

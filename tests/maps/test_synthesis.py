@@ -75,7 +75,8 @@ def test_a_cheaper_cost_is_not_feasible(certified_context, scalar_candidate):
 
 def test_largest_p_brackets_the_feasibility_switch(certified_context):
     ctx = certified_context
-    L = largest_feasible_p(ctx, structure="scalar", rel_tol=1e-3, grid=6)
+    L = largest_feasible_p(ctx, structure="scalar", gain_cap=(200.0, 400.0), rel_tol=1e-3,
+                           grid=6)
     assert L.status is SynthesisStatus.FEASIBLE
     assert 0 < L.p_max < L.p_infeasible <= L.p_max * (1 + 2e-3)
     assert L.p_max > ctx.p_config.upper  # the example's p is well inside
