@@ -118,6 +118,7 @@ class ConditionResult:
     ratio: float | None = None
     margin_attained: float | None = None
     fixes: tuple[Fix, ...] = ()
+    witness_on_boundary: bool | None = None
 
 
 @dataclass(frozen=True)

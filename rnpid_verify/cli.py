@@ -16,7 +16,7 @@ import tempfile
 import traceback
 from pathlib import Path
 
-from . import __version__
+from . import __version__, layout
 from .certificate import Verdict
 from .config import config_sha256, parse_config, read_config_text
 from .errors import ConfigError, RnpidError
@@ -84,7 +84,7 @@ def _write_simulations(out_dir: Path, result) -> None:
     """Simulation data: one CSV per run, all runs in one NPZ, the metrics and claims as JSON,
     and the Monte-Carlo campaign's runs and summary."""
     if result.campaign is not None:
-        atomic_write(out_dir / "simulations" / "campaign.json",
+        atomic_write(out_dir / layout.CAMPAIGN,
                      json.dumps(result.campaign.to_json(), indent=2, ensure_ascii=False,
                                 allow_nan=False))
     if not result.simulations:
@@ -95,19 +95,20 @@ def _write_simulations(out_dir: Path, result) -> None:
 
     from .certificate import jsonable
 
-    sim_dir = out_dir / "simulations"
     arrays, summary = {}, []
     for r in result.simulations:
-        key = f"{r.variant}__{r.scheme}__{r.scenario}"
-        atomic_write(sim_dir / f"{key}.csv", r.csv_text(every=CSV_EVERY))
+        key = layout.run_key(r)
+        atomic_write(out_dir / layout.run_csv(r), r.csv_text(every=CSV_EVERY))
         arrays.update({f"{key}/{k}": v for k, v in r.to_arrays().items()})
         summary.append({"run": key, "status": r.status.name, "message": r.message,
-                        "seed": r.seed, "metrics": dataclasses.asdict(r.metrics)})
+                        "seed": r.seed, "metrics": dataclasses.asdict(r.metrics)
+                        if r.metrics is not None else None,
+                        "facts": dataclasses.asdict(r.facts) if r.facts is not None else None})
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)
-    atomic_write(sim_dir / "simulations.npz", buf.getvalue())
+    atomic_write(out_dir / layout.SIMULATIONS_NPZ, buf.getvalue())
     payload = {"runs": summary, "paper_claims": [dataclasses.asdict(c) for c in result.claims]}
-    atomic_write(sim_dir / "summary.json",
+    atomic_write(out_dir / layout.SIMULATIONS_SUMMARY,
                  json.dumps(jsonable(payload), indent=2, ensure_ascii=False, allow_nan=False))
 
 
@@ -133,13 +134,14 @@ def _write_maps(out_dir: Path, result) -> None:
 
     summaries = []
     for k, mp in enumerate(result.maps):
-        stem = f"map{k + 1}"
-        atomic_write(out_dir / "maps" / f"{stem}.npz", map_to_npz(mp))
-        atomic_write(out_dir / "maps" / f"{stem}.csv", map_to_csv(mp))
-        summaries.append({"file": stem} | map_summary(mp))
+        npz, csv = layout.map_files(k)
+        atomic_write(out_dir / npz, map_to_npz(mp))
+        atomic_write(out_dir / csv, map_to_csv(mp))
+        summaries.append({"file": npz.rsplit("/", 1)[-1].removesuffix(".npz")}
+                         | map_summary(mp))
     if result.synthesis is not None:
         summaries.append({"gain_synthesis": result.synthesis.summary()})
-    atomic_write(out_dir / "maps" / "summary.json",
+    atomic_write(out_dir / layout.MAPS_SUMMARY,
                  json.dumps(jsonable(summaries), indent=2, ensure_ascii=False, allow_nan=False))
 
 
@@ -152,14 +154,14 @@ def _write_report(out_dir: Path, result, config_text: str, progress):
                           certificate=result.certificate, verification=result.verification,
                           model=result.model, simulations=result.simulations,
                           claims=result.claims, maps=result.maps, synthesis=result.synthesis,
-                          audit=result.audit, timings=result.timings)
+                          tuning=result.tuning, audit=result.audit, timings=result.timings)
     files = build_report(bundle)
     for name, data in files.figures.items():
-        atomic_write(out_dir / "figures" / name, data)
+        atomic_write(out_dir / layout.FIGURES / name, data)
     if result.config.report.html:
-        atomic_write(out_dir / "report.html", files.html)
+        atomic_write(out_dir / layout.REPORT_HTML, files.html)
     if files.pdf is not None:
-        atomic_write(out_dir / "report.pdf", files.pdf)
+        atomic_write(out_dir / layout.REPORT_PDF, files.pdf)
     progress("report", 1.0, "report written" + ("" if files.pdf is not None
                                                  else f"; no PDF: {files.pdf_message}"))
     return files
@@ -202,7 +204,7 @@ def main(argv: list[str] | None = None) -> int:
         _write_maps(out_dir, result)
         progress = _printer(args.quiet)
         report = _write_report(out_dir, result, text, progress) if not args.no_report else None
-        atomic_write(out_dir / "certificate.json", payload + "\n")
+        atomic_write(out_dir / layout.CERTIFICATE, payload + "\n")
     except ConfigError as exc:
         print(f"rnpid-verify: bad configuration: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -262,7 +264,7 @@ def _summary(result, out_dir: Path, report=None) -> None:
     if result.maps:
         print(f"written: {out_dir / 'maps'}/ (NPZ, CSV, summary.json)")
     if report is not None:
-        if (out_dir / "report.html").exists():
+        if (out_dir / layout.REPORT_HTML).exists():
             print(f"written: {out_dir / 'report.html'}")
         if report.pdf is not None:
             print(f"written: {out_dir / 'report.pdf'}")

@@ -16,7 +16,7 @@ from .certificate import ConditionResult, ConstantBound, Fix, Status
 __all__ = ["SYMBOLS", "symbol", "fmt", "summary", "condition_line", "best_fix", "fix_text",
            "fix_none", "fix_unbounded", "fix_found", "integral_fix", "torque_fix", "p32_fix",
            "fix_no_constants", "fix_not_searched", "workspace_fix", "no_workspace",
-           "conditions_table"]
+           "conditions_table", "runs_line", "decay_line", "simulation_headline"]
 
 # How the parameters of a fix are written in prose.
 SYMBOLS = {"controller.K_p": "K_p", "controller.K_v": "K_v", "controller.K_I": "K_I",
@@ -273,3 +273,76 @@ def conditions_table(conditions: Sequence[ConditionResult]) -> list[str]:
                      fmt(c.ratio), fix_text(f) if f else "—"))
     widths = [max(len(r[k]) for r in rows) for k in range(len(rows[0]))]
     return ["  ".join(cell.ljust(w) for cell, w in zip(r, widths)).rstrip() for r in rows]
+
+
+# --- simulations --------------------------------------------------------------------------------
+def _span(values: Sequence[float], unit: str = "", digits: int = 2, scale: float = 1.0) -> str:
+    vals = sorted(v * scale for v in values)
+    lo, hi = fmt(vals[0], digits), fmt(vals[-1], digits)
+    text = lo if lo == hi else f"{lo}–{hi}"
+    return f"{text} {unit}".rstrip()
+
+
+def runs_line(runs, label) -> str:
+    """Where a group of runs went: how long they stayed in Ω, when they first left it, and
+    which reference configuration they ended nearest (from their ``facts``)."""
+    facts = [(r, r.facts) for r in runs if getattr(r, "facts", None) is not None]
+    if not facts:
+        return ""
+    parts = []
+    left = [f.first_exit_time for _, f in facts if f.first_exit_time is not None]
+    inside = [f.fraction_in_workspace for _, f in facts]
+    if len(left) == len(facts):
+        parts.append(f"every run leaves Ω (first after {_span(left, 's')}) and spends "
+                     f"{_span(inside, '%', 2, 100)} of its time inside it")
+    elif left:
+        parts.append(f"{len(left)} of {len(facts)} runs leave Ω (first after "
+                     f"{_span(left, 's')})")
+    else:
+        parts.append("every run stays in Ω")
+    by_end: dict[str, list[str]] = {}
+    for r, f in facts:
+        by_end.setdefault(f.nearest, []).append(label(r.scheme))
+    for name, schemes in by_end.items():
+        ref = next(f for _, f in facts if f.nearest == name)
+        where = {"q_e": "q_e", "mirror": "the mirror configuration"}.get(name, name)
+        conv = all(f.converged for r, f in facts if f.nearest == name)
+        q = fmt(list(ref.final_q), 4)
+        verb = "settle" if conv else "end"
+        parts.append(f"{', '.join(dict.fromkeys(schemes))} {verb} nearest {where} "
+                     f"(q(t_end) ≈ {q})")
+    text = "; ".join(parts)
+    return text[0].upper() + text[1:] + "."
+
+
+def decay_line(r, label) -> str:
+    """A run's convergence in words: converged, or how far it still is and how fast it goes."""
+    m, f = r.metrics, getattr(r, "facts", None)
+    if m is None:
+        return f"{label(r.scheme)}: no output."
+    if f is not None and f.converged:
+        return f"{label(r.scheme)} converged (settled at {fmt(m.settling_time)} s)."
+    text = f"{label(r.scheme)} is {fmt(m.final_error)} m from x_d at {fmt(r.t[-1])} s"
+    if f is not None and f.decay_time_constant is not None:
+        text += (f", still decaying with a time constant ≈ {fmt(f.decay_time_constant, 2)} s "
+                 f"(fitted over the second half of the run)")
+    return text + "."
+
+
+def simulation_headline(claims, runs, label) -> list[str]:
+    """Page 1: the paper's claims reproduced, the final error of each scheme (nominal runs as
+    configured) and the time spent in Ω."""
+    out = []
+    if claims:
+        k = sum(c.verdict == "reproduced" for c in claims)
+        out.append(f"The paper's claims about Figs. 4–9 reproduced: {k} of {len(claims)}.")
+    nominal = [r for r in runs if r.scenario == "nominal" and r.variant == "paper"
+               and r.metrics is not None]
+    if nominal:
+        parts = [f"{label(r.scheme)} {fmt(r.metrics.final_error)} m" for r in nominal]
+        out.append("Final task error ‖x̃(t_end)‖ without disturbance: " + "; ".join(parts) + ".")
+    facts = [r.facts for r in runs if getattr(r, "facts", None) is not None]
+    if facts:
+        share = _span([f.fraction_in_workspace for f in facts], "%", 2, 100)
+        out.append(f"Share of the time inside Ω: {share} over the {len(facts)} runs.")
+    return out

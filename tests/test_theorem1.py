@@ -120,7 +120,7 @@ def test_largest_p_is_the_threshold_of_R():
                  for i in range(2)]
         p_max = min(roots)
 
-        def pd(p):
+        def pd(p, kp=kp, kv=kv, alpha=alpha, lam=lam, mu=mu, e0=e0, e1=e1):
             c = t1.coupling_42(p, kp.max(), alpha, lam, mu)
             return np.linalg.eigvalsh(_R(np.diag(kv), np.diag(kp), alpha, e0 + e1 * p, mu,
                                          c)).min() > 0

@@ -31,7 +31,7 @@ UNITS = {
     "K_v": "N·m·s/rad",
     "K_I": "N (task-space force per unit of s_I(w))",
     "alpha": "1/s",
-    "eps_I": "m·s (units of w, (21))",
+    "eps_I": "m (units of w: (21) integrates the velocities Ĵq̇ + αs(x̃))",
     "rho": "1 (slope of s at 0)",
     "eps": "m (linear zone of s)",
     "m": "1 (lower slope of Definition 1)",

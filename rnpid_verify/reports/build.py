@@ -7,6 +7,7 @@ each of ``.figures``.
 
 from __future__ import annotations
 
+import re
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -14,28 +15,40 @@ from typing import Any
 
 import numpy as np
 
+from .. import explain
+from ..design.axes import basis
+from ..design.remedies import apply_changes
+from ..errors import ConfigError
 from .bundle import ReportBundle
 from .context import (
     SECTIONS,
+    answer_view,
     assumption_rows,
     audit_view,
     claims_rows,
     conditions_rows,
     constants_rows,
-    generic_view,
+    data_files,
     interpretation_rows,
     metrics_rows,
     model_check_rows,
     model_view,
     parameters_rows,
     provenance_view,
+    remedies_view,
+    runs_rows,
+    sensitivity_view,
+    synthesis_view,
+    tuning_view,
     verdict_view,
 )
 from .figure_style import data_uri, report_rc, svg_bytes, svg_size_px
 from .formatting import fmt_number
-from .map_figures import map_figures
+from .map_figures import map_figures, map_sentence
 from .render_html import render_html
 from .simulation_figures import (
+    arm_figure,
+    coinciding_runs,
     group_simulations,
     plot_joint_paths,
     scheme_label,
@@ -112,46 +125,130 @@ def _map_summary(mp) -> str:
     return text
 
 
+def _map_point(config, mp) -> tuple[float, float | None] | None:
+    """The coordinates of a configuration on a map's axes (K = k·K̂: k = λ_max or max)."""
+    try:
+        b = basis(config)
+        x = b.design(mp.x_param) if mp.x_param != "p" else None
+        y = None if mp.y_param is None else (b.design(mp.y_param) if mp.y_param != "p"
+                                             else None)
+    except (KeyError, ValueError):
+        return None
+    return None if x is None else (float(x), None if y is None else float(y))
+
+
+def _map_markers(bundle, mp) -> list[dict[str, Any]]:
+    """The synthesis candidate and the remedies where they differ from the design on the
+    map's axes."""
+    out = []
+    design = mp.design_point
+    syn = bundle.synthesis
+    cands = []
+    if syn is not None and getattr(syn, "config", None) is not None:
+        cands.append(("synthesis", "SDP synthesis candidate", syn.config))
+    for k, r in enumerate(bundle.certificate.remedies):
+        try:
+            cands.append(("remedy", f"remedy {k + 1}", apply_changes(bundle.config,
+                                                                      r["changes"])))
+        except ConfigError:
+            continue
+    for kind, label, cfg in cands:
+        pt = _map_point(cfg, mp)
+        if pt is None or (pt[0] == design[0] and pt[1] == design[1]):
+            continue
+        out.append({"label": label, "x": pt[0], "y": pt[1], "kind": kind})
+    return out
+
+
 def _maps_context(bundle, figs: _Figures) -> list[dict[str, Any]]:
     out = []
     for k, mp in enumerate(bundle.maps):
         base = _safe_name(mp.name, k)
         entries = []
+        sentence = None
         try:
-            made = map_figures(mp)
-        except Exception as exc:  # noqa: BLE001
+            sentence = map_sentence(mp)
+            made = map_figures(mp, markers=_map_markers(bundle, mp))
+        except Exception as exc:  # noqa: BLE001 - one bad map must not stop the report
             figs.warnings.append(f"map {mp.name!r} could not be drawn: "
                                  f"{type(exc).__name__}: {exc}")
             made = []
         for suffix, caption, fig in made:
-            f = figs.add(f"{base}_{suffix}", lambda fig=fig: fig,
-                         f"{mp.name}: {caption}; the star (or dashed line) is the design "
-                         "point of the configuration.", f"feasibility map {mp.name} {suffix}")
+            f = figs.add(f"{base}_{suffix}", lambda fig=fig: fig, f"{mp.name}: {caption}",
+                         f"feasibility map {mp.name} {suffix}")
             if f:
                 entries.append(f)
         out.append({"name": mp.name, "summary": _map_summary(mp), "notes": mp.notes,
-                    "figures": entries})
+                    "sentence": sentence, "figures": entries})
     return out
 
 
+_NUMBERS = re.compile(r"\d+")
+
+
+def _figure_numbers(text: str) -> set[int]:
+    return {int(x) for x in _NUMBERS.findall(text or "")}
+
+
 def _sims_context(bundle, figs: _Figures) -> list[dict[str, Any]]:
+    """One block per simulation group (a paper figure or an extra run): the claims about it,
+    why they hold or fail (where the runs went), and the panels."""
     config = bundle.config
     tau_max = [float(v) for v in config.vector(config.controller.tau_max)]
     x_d = [float(v) for v in config.task.x_d]
     sI = config.shaping("s_I")
-    bound = [float(r * e) for r, e in zip(sI["rho"], sI["eps"])]
+    bound = [float(m * e) for m, e in zip(sI["m"], sI["eps"])]
+    c28 = bundle.certificate.condition("28") or bundle.certificate.condition("48_49")
+    required = list(c28.required) if c28 is not None and c28.required is not None else None
+    configured = config.controller.law
+    claims = list(bundle.claims)
+    used: set[int] = set()
     out = []
     for g in group_simulations(bundle.simulations):
-        schemes = ", ".join(dict.fromkeys(scheme_label(r.scheme) for r in g.runs))
-        f = figs.add(g.key, lambda g=g: simulation_figure(g, tau_max, x_d, bound),
-                     f"{g.title}. Rows: applied torque with the limits ±τ̄ = "
-                     f"{fmt_number(max(tau_max), 4)} N·m; task-space error per axis; "
-                     "integrator output s_I(w) with the Sch.-A bound ±ρ_I ε_I; end-effector "
-                     f"path and ‖x̃‖ (log scale). Runs: {schemes}.",
-                     f"simulation figure: {g.title}")
-        if f:
-            out.append({"title": g.title, "paper_figure": g.paper_figure, "figure": f})
+        nums = _figure_numbers(g.paper_figure)
+        case = next((getattr(r, "paper_case", None) for r in g.runs), None)
+        mine = []
+        for k, c in enumerate(claims):
+            if k not in used and nums and c.case == case and _figure_numbers(c.figure) & nums:
+                mine.append(c)
+                used.add(k)
+        groups = coinciding_runs(list(g.runs))
+        coincide = " ".join(f"{', '.join(grp)} coincide on these axes (their curves are "
+                            f"identical), drawn with offset markers." for grp in groups)
+        f = figs.add(g.key, lambda g=g: simulation_figure(
+            g, tau_max, x_d, bound, s_I_required=required, configured=configured),
+            f"{g.title}. Rows: commanded and applied torque with ±τ̄ = "
+            f"{fmt_number(max(tau_max), 4)} N·m; task-space error; the integrator state w and "
+            "its shaped value s_I(w) with the bound ±m_Iε_I and the level s_I(w₀) that holding "
+            "gravity at q_e requires; end-effector path and ‖x̃‖ (log scale). " + coincide,
+            f"simulation figure: {g.title}")
+        out.append({"id": f"sim-{g.key}", "title": g.title, "paper_figure": g.paper_figure,
+                    "claims": claims_rows(mine), "figure": f, "coincide": coincide,
+                    "why": explain.runs_line(g.runs, scheme_label),
+                    "decay": [explain.decay_line(r, scheme_label) for r in g.runs
+                              if r.scheme == configured]})
     return out
+
+
+def _arm_figure(bundle, figs: _Figures) -> dict[str, Any] | None:
+    """The arm in task space at q(0), q_e and the mirror configuration, over the image of Ω."""
+    ver, model = bundle.verification, bundle.model
+    if ver is None or model is None or model.n != 2 or ver.equilibrium is None:
+        return None
+    eq = ver.assumption("unique_equilibrium")
+    q0_result = ver.assumption("q0_in_workspace")
+    mirror = next((np.asarray(s["q"]) for s in (eq.data.get("solutions", []) if eq else [])
+                   if s["role"] == "mirror"), None)
+    rng = np.random.default_rng(0)
+    Z = ver.region.box.sample(3000, rng)
+    Z = Z[ver.region.feasible_mask(Z)]
+    q0 = None if q0_result is None else q0_result.witness_q
+    return figs.add("arm", lambda: arm_figure(model, q0, ver.equilibrium.center, mirror, Z,
+                                              bundle.config.task.x_d),
+                    "The arm in task space at q(0), at the equilibrium q_e of x_d and at the "
+                    "mirror configuration (the other elbow branch), over the image x(Ω) of the "
+                    "workspace: the certificate covers motions that stay in Ω.",
+                    "the arm at q(0), q_e and the mirror configuration")
 
 
 def _paths_figure(bundle, ws, figs: _Figures) -> dict[str, Any] | None:
@@ -162,9 +259,9 @@ def _paths_figure(bundle, ws, figs: _Figures) -> dict[str, Any] | None:
             and r.scenario == "nominal"] or list(bundle.simulations[:4])
     return figs.add("workspace_paths",
                     lambda: workspace_paths_figure(ws, runs, plot_joint_paths),
-                    "Joint-space paths q(t) of the nominal runs over the workspace of "
-                    "Figure 1. The constants of Theorem 1 are suprema over Ω: a path that "
-                    "leaves Ω, or crosses det Ĵ(q) = 0, is outside what the certificate "
+                    "Joint-space paths q(t) of the nominal runs over the workspace of the "
+                    "figure in Section 8. The constants of Theorem 1 are suprema over Ω: a path "
+                    "that leaves Ω, or crosses det Ĵ(q) = 0, is outside what the certificate "
                     "covers.", "joint-space paths of the simulations over the workspace")
 
 
@@ -187,9 +284,10 @@ def build_report(bundle: ReportBundle, *, pdf: bool | None = None) -> ReportFile
             "on each side; q_e (the equilibrium of x_d), q(0), the witness configurations Wk "
             "of the constants (table below) and the configuration where each condition is "
             "tightest.", "joint-space picture of the workspace")
+        sims = _sims_context(bundle, figs)
+        arm_fig = _arm_figure(bundle, figs)
         paths_fig = _paths_figure(bundle, ws, figs)
         maps = _maps_context(bundle, figs)
-        sims = _sims_context(bundle, figs)
     timings["figures"] = time.perf_counter() - t0
 
     title = config.report.title or f"rnpid-verify report: {config.name}"
@@ -197,6 +295,7 @@ def build_report(bundle: ReportBundle, *, pdf: bool | None = None) -> ReportFile
         "title": title, "config_name": config.name, "description": config.description,
         "version": cert.versions.get("rnpid-verify", ""),
         "sections": SECTIONS, "verdict": verdict_view(cert, config),
+        "answer": answer_view(bundle, scheme_label),
         "model": model_view(bundle), "parameters": parameters_rows(config),
         "model_checks": model_check_rows(cert.model_checks),
         "interpretations": interpretation_rows(cert.interpretation),
@@ -207,10 +306,13 @@ def build_report(bundle: ReportBundle, *, pdf: bool | None = None) -> ReportFile
         "witness_rows": witness_rows(ws),
         "conditions": conditions_rows(cert.conditions, cert.constants,
                                       _lambda_min_K_p(bundle.config)),
-        "maps": maps, "sim_groups": sims,
+        "sensitivity": sensitivity_view(cert), "remedies": remedies_view(cert),
+        "maps": maps, "sim_blocks": sims, "arm_figure": arm_fig, "level_figure": None,
+        "runs": runs_rows(bundle.simulations, scheme_label),
         "metrics": metrics_rows(bundle.simulations, scheme_label),
         "claims": claims_rows(bundle.claims),
-        "synthesis": generic_view(bundle.synthesis), "audit": audit_view(bundle.audit),
+        "synthesis": synthesis_view(bundle.synthesis), "tuning": tuning_view(bundle.tuning),
+        "audit": audit_view(bundle.audit), "data_files": data_files(bundle),
         "provenance": provenance_view(bundle, timings["figures"]),
     }
     t1 = time.perf_counter()

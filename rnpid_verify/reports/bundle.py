@@ -17,7 +17,9 @@ class ReportBundle:
     :class:`rnpid_verify.verify.certify.Verification` (or None when it was not run);
     ``simulations`` a list of :class:`rnpid_verify.sim.result.SimResult`; ``claims`` the
     paper-claims table of the simulations; ``maps`` a list of
-    :class:`rnpid_verify.design.map_result.MapResult`; ``audit`` the proof audit, when run."""
+    :class:`rnpid_verify.design.map_result.MapResult`; ``synthesis`` and ``tuning`` the SDP
+    gain synthesis and the ε_I interval of the paper's Section 2.3; ``audit`` the proof
+    audit, when run."""
 
     config: Config
     config_text: str
@@ -28,5 +30,6 @@ class ReportBundle:
     claims: list = field(default_factory=list)
     maps: list = field(default_factory=list)
     synthesis: Any = None
+    tuning: Any = None
     audit: Any = None
     timings: dict[str, float] = field(default_factory=dict)

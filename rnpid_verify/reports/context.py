@@ -7,12 +7,13 @@ Nothing here verifies or simulates; it reads results and words them. All values 
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import json
-from enum import Enum
 from typing import Any
 
+import numpy as np
+
+from .. import explain, layout, theorem1
 from ..certificate import jsonable
 from .formatting import (
     DASH,
@@ -26,20 +27,34 @@ from .formatting import (
     status_mark,
 )
 
-__all__ = ["SECTIONS", "verdict_view", "model_view", "parameters_rows", "constants_rows",
-           "assumption_rows", "conditions_rows", "model_check_rows", "interpretation_rows",
-           "metrics_rows", "claims_rows", "variant_label", "generic_view", "generic_rows",
-           "provenance_view", "status_class"]
+__all__ = ["SECTIONS", "verdict_view", "answer_view", "model_view", "parameters_rows",
+           "constants_rows", "assumption_rows", "conditions_rows", "model_check_rows",
+           "interpretation_rows", "metrics_rows", "runs_rows", "claims_rows", "variant_label",
+           "sensitivity_view", "remedies_view", "synthesis_view", "tuning_view", "audit_view",
+           "provenance_view", "data_files", "status_class"]
 
+# (id, title, subsections); the HTML shows them in a side table of contents.
 SECTIONS = (
-    ("verdict", "Verdict"),
-    ("model", "The model"),
-    ("assumption1", "Assumption 1 and the constants"),
-    ("conditions", "The conditions of Theorem 1"),
-    ("maps", "Feasibility maps"),
-    ("simulations", "Simulations"),
-    ("other", "Gain synthesis and proof audit"),
-    ("provenance", "Provenance"),
+    ("answer", "The answer", (("answer-conditions", "Conditions at a glance"),
+                              ("answer-simulations", "What the simulations show"),
+                              ("answer-remedies", "Remedies and margins"))),
+    ("conditions", "The conditions in detail", ()),
+    ("sensitivity", "Sensitivity to Ω and p", (("sens-workspace", "Ω shrunk about q_e"),
+                                               ("sens-p", "The Jacobian error p"))),
+    ("simulations", "Simulations by paper figure", (("sim-runs", "Where the runs went"),
+                                                    ("metrics", "Metrics"),
+                                                    ("claims", "The paper's claims"))),
+    ("maps", "Feasibility maps", ()),
+    ("synthesis", "Gain synthesis and ε_I tuning", ()),
+    ("model", "The model", (("model-matrices", "Matrices used"),
+                            ("model-parameters", "Design parameters"),
+                            ("model-checks", "Model checks"),
+                            ("interpretations", "Interpretations of the paper"))),
+    ("assumption1", "Assumption 1 and the constants", (("constants", "Constants"),
+                                                       ("workspace", "The workspace"))),
+    ("audit", "Audit of the proof", ()),
+    ("provenance", "Data files and provenance", (("data-files", "Data files"),)),
+    ("appendix", "Appendix: full texts", ()),
 )
 
 
@@ -88,14 +103,14 @@ def verdict_view(certificate, config) -> dict[str, Any]:
     mean (Theorem 1 is sufficient, not necessary)."""
     v = _value(certificate.verdict)
     conds = certificate.conditions
-    checked = [c.equation for c in conds]
+    checked = list(dict.fromkeys(c.equation.split(":")[0].strip() for c in conds))
     fails = _items(certificate, "FAILS")
     open_ = _items(certificate, "INCONCLUSIVE")
     law = config.controller.law
     law_note = ("The paper proves Theorem 1 for the law (20)/(21); this design uses "
                 f"{'the simplified law (46)' if law == 'rnpid_simplified' else 'law (51)'}, "
-                "to which the tool applies the same conditions (an interpretation, listed in "
-                "Section 2).") if law != "rnpid" else ""
+                "to which the tool applies the same conditions (an interpretation of the "
+                "paper, listed with the model).") if law != "rnpid" else ""
     if v == "CERTIFIED":
         headline = ("CERTIFIED: Theorem 1 covers this design. Assumption 1 and every condition "
                     f"checked ({_listing(checked)}) hold with rigorous bounds on the workspace "
@@ -120,17 +135,17 @@ def verdict_view(certificate, config) -> dict[str, Any]:
         means = [
             "The theorem gives no stability guarantee for these gains, this Jacobian estimate "
             "and this workspace.",
-            "Section 4 says, for each failing condition, what would have to change.",
+            "The table below says, for each failing condition, what would have to change.",
         ]
         not_means = [
             "It does not mean that the closed loop is unstable: the conditions of Theorem 1 "
-            "are sufficient, not necessary. The loop may still converge (see the "
-            "simulations); it is just not proved to by this theorem.",
+            "are sufficient, not necessary. What the loop does is shown by the simulations "
+            "below, not by this verdict.",
         ]
     elif certificate.verdict_reason:
         headline = f"NOT CERTIFIED (INCONCLUSIVE): {certificate.verdict_reason}"
         means = ["No stability guarantee is established: the theorem's conditions hold, but its "
-                 "proof fails for this design at the states listed in Section 7."]
+                 "proof fails for this design at the states listed in the audit."]
         not_means = ["It does not mean that the loop is unstable; the simulations show how it "
                      "behaves."]
     else:
@@ -152,7 +167,7 @@ def verdict_view(certificate, config) -> dict[str, Any]:
         gaps = sum(f["status"] == "GAP" for f in audit["findings"])
         if gaps:
             not_means.append(
-                f"The audit of the proof (Section 7) found {gaps} step(s) that do not follow as "
+                f"The audit of the proof found {gaps} step(s) that do not follow as "
                 "printed, but no state of this design where V̇ > 0 or V ≤ 0.")
     if law_note:
         not_means.append(law_note)
@@ -231,8 +246,6 @@ def parameters_rows(config) -> list[tuple[str, str]]:
 
 
 def _gain_text(K) -> str:
-    import numpy as np
-
     K = np.asarray(K, float)
     if np.allclose(K, K[0, 0] * np.eye(K.shape[0])):
         return f"{fmt_number(K[0, 0])}·I"
@@ -275,8 +288,6 @@ def conditions_rows(conditions, constants=None, lambda_min_K_p=None) -> list[dic
     """Rows of the conditions table: what the condition requires, what the design has, the
     ratio, the one-line reading of it, and the fixes (from the certificate's structured
     fields; nothing is parsed from ``detail``)."""
-    from .. import explain
-
     rows = []
     for c in conditions:
         st = _value(c.status)
@@ -289,10 +300,10 @@ def conditions_rows(conditions, constants=None, lambda_min_K_p=None) -> list[dic
         rows.append({
             "id": c.id, "equation": c.equation, "name": c.name or DASH,
             "status": _status(c.status), "margin": fmt_margin(c.margin, ""),
-            "unit": c.unit or DASH, "required": explain.fmt(c.required, 4),
+            "unit": c.unit or DASH, "quantity_unit": _spec_unit(c.id),
+            "required": explain.fmt(c.required, 4),
             "actual": explain.fmt(c.actual, 4), "ratio": explain.fmt(c.ratio, 3),
-            "witness": fmt_vector(c.witness_q, 6, "rad") if c.witness_q is not None else
-            "not configuration-dependent (constants or q_e)",
+            "witness": _where(c),
             "line": explain.condition_line(c, constants, lambda_min_K_p),
             "detail": c.detail, "change": change, "fixes": fixes,
         })
@@ -330,11 +341,18 @@ def metrics_rows(simulations, label) -> list[dict[str, Any]]:
     rows = []
     for r in simulations:
         m = r.metrics
+        f = getattr(r, "facts", None)
+        conv = f is not None and f.converged
         row = {"scheme": label(r.scheme), "scenario": r.scenario,
                "variant": variant_label(getattr(r, "variant", "paper")), "seed": str(r.seed),
-               "status": {"text": "ok" if r.success else r.status.name,
+               "status": {"text": "reached t_final" if r.success else r.status.name,
                           "mark": "✔" if r.success else "✘",
                           "css": "st-ok" if r.success else "st-bad"},
+               "converged": {"text": "converged" if conv else "not converged",
+                             "mark": "✔" if conv else "✘",
+                             "css": "st-ok" if conv else "st-bad"},
+               "tau": DASH if f is None or f.decay_time_constant is None
+               else fmt_number(f.decay_time_constant, 2, "s"),
                "status_name": r.status.name, "message": r.message}
         if m is None:
             row.update(dict.fromkeys(("rise", "overshoot", "settling", "sse", "final",
@@ -370,55 +388,177 @@ def claims_rows(claims) -> list[dict[str, Any]]:
 
 
 # ---------------------------------------------------------------------------------------
-def _short(value: Any, limit: int = 600) -> str:
-    if isinstance(value, str):
-        text = value
-    else:
-        try:
-            text = json.dumps(jsonable(value), ensure_ascii=False, default=str)
-        except (TypeError, ValueError):
-            text = str(value)
-    return text if len(text) <= limit else text[:limit] + " …"
+def _json(value: Any) -> str:
+    """The whole of a value as indented JSON (long texts go into a <details> element)."""
+    return json.dumps(jsonable(value), ensure_ascii=False, indent=1, default=str)
 
 
-def _plain(value: Any, limit: int = 300) -> str:
-    """A short text of a field value; objects the report does not know by their type."""
-    import numpy as np
-
-    if value is None or isinstance(value, (str, bool, int, float, Enum)):
-        v = getattr(value, "value", value)
-        return fmt_number(v) if isinstance(v, float) else _short("—" if v is None else str(v),
-                                                                  limit)
-    if isinstance(value, np.ndarray):
-        return _short(value.tolist(), limit) if value.size <= 12 else \
-            f"array of shape {tuple(value.shape)}"
-    if isinstance(value, (dict, list, tuple)) and not any(
-            dataclasses.is_dataclass(v) for v in (value.values() if isinstance(value, dict)
-                                                 else value)):
-        return _short(value, limit)
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return f"{type(value).__name__}: " + "; ".join(
-            f"{f.name} = {_plain(getattr(value, f.name), 80)}"
-            for f in dataclasses.fields(value)[:4])
-    if isinstance(value, (list, tuple)):
-        return f"{len(value)} items"
-    return type(value).__name__
+def _text(value: Any) -> str:
+    v = getattr(value, "value", value)
+    if v is None:
+        return DASH
+    if isinstance(v, float):
+        return fmt_number(v, 4)
+    if isinstance(v, (list, tuple)) and all(isinstance(x, (int, float)) for x in v):
+        return fmt_vector(v, 4)
+    return str(v)
 
 
-def _column_widths(cols: list[str], rows: list[list[str]]) -> list[int]:
-    """Percent widths that grow with the square root of each column's mean text length
-    (long texts wrap into more lines instead of starving short columns; at least 7 %)."""
-    mean = [max(len(c), sum(len(r[k]) for r in rows) / max(1, len(rows)))
-            for k, c in enumerate(cols)]
-    roots = [m ** 0.5 for m in mean]
-    raw = [max(7.0, 100.0 * r / sum(roots)) for r in roots]
-    total = sum(raw)
-    return [int(round(100.0 * w / total)) for w in raw]
+def _where(c) -> str:
+    if c.id in ("28", "48_49", "48_50", "52", "53"):
+        return "at q_e"
+    if c.witness_q is None:
+        return "— (constants of Ω)"
+    where = fmt_vector(c.witness_q, 4, "rad")
+    if c.witness_on_boundary:
+        where += ", on the boundary of Ω"
+    elif c.witness_on_boundary is False:
+        where += ", inside Ω"
+    return where
+
+
+def answer_view(bundle, sim_label) -> dict[str, Any]:
+    """Page 1: the verdict, the summary sentences, one row per condition (required | actual |
+    ratio | where it is tightest | best fix), what the simulations show, and what would
+    certify the design (the robustness in p for a certified one)."""
+    cert = bundle.certificate
+    rows = []
+    for c in cert.conditions:
+        f = explain.best_fix(c)
+        rows.append({"id": c.id, "equation": c.equation, "status": _status(c.status),
+                     "required": explain.fmt(c.required, 4), "actual": explain.fmt(c.actual, 4),
+                     "unit": _spec_unit(c.id), "ratio": explain.fmt(c.ratio, 3),
+                     "where": _where(c), "fix": explain.fix_text(f) if f else DASH})
+    sims = explain.simulation_headline(bundle.claims, bundle.simulations, sim_label)
+    c34 = cert.condition("34")
+    robust = None
+    if _value(cert.verdict) == "CERTIFIED" and c34 is not None and c34.actual is not None:
+        robust = (f"Robustness: the gains tolerate a Jacobian error up to p = "
+                  f"{explain.fmt(c34.actual)} m/rad; the design's p is {explain.fmt(c34.required)}"
+                  f" ({explain.fmt(c34.ratio)}× margin).")
+    remedies = [{"changes": "; ".join(f"{k} = {explain.fmt(v, 5)}" for k, v in
+                                      r["changes"].items()),
+                 "source": r.get("source", "")} for r in cert.remedies]
+    return {"summary": list(cert.summary), "conditions": rows, "simulations": sims,
+            "robustness": robust, "remedies": remedies, "remedies_note": cert.remedies_note}
+
+
+def _spec_unit(cid: str) -> str:
+    try:
+        return theorem1.spec(cid).quantity_unit
+    except KeyError:    # a condition the records do not know (tests build such ones)
+        return ""
+
+
+def runs_rows(simulations, label) -> list[dict[str, Any]]:
+    """Where each run went (:class:`~rnpid_verify.sim.result.RunFacts`): the share of its
+    time in Ω, when it first left, and its final configuration against q_e and the mirror."""
+    rows = []
+    for r in simulations:
+        f = getattr(r, "facts", None)
+        if f is None:
+            continue
+        rows.append({
+            "scheme": label(r.scheme), "scenario": r.scenario,
+            "variant": variant_label(getattr(r, "variant", "paper")),
+            "inside": f"{100 * f.fraction_in_workspace:.3g} %",
+            "exit": DASH if f.first_exit_time is None else fmt_number(f.first_exit_time, 3, "s"),
+            "final_q": fmt_vector(f.final_q, 4),
+            "q_e": fmt_number(f.distances.get("q_e"), 3) if "q_e" in f.distances else DASH,
+            "mirror": fmt_number(f.distances.get("mirror"), 3) if "mirror" in f.distances
+            else DASH,
+            "nearest": {"q_e": "q_e", "mirror": "mirror"}.get(f.nearest, f.nearest or DASH),
+        })
+    return rows
+
+
+def sensitivity_view(cert) -> dict[str, Any] | None:
+    """The verdict and margins as Ω shrinks about q_e, the limit Ω → {q_e}, and p."""
+    sens = cert.sensitivity or {}
+    if not sens:
+        return None
+    if "workspace" not in sens:
+        return {"note": sens.get("note", ""), "rows": [], "ids": [], "limit": [], "p": None}
+    rows = sens["workspace"]
+    ids = [i for i in ("28", "48_49", "48_50", "33", "34_damping", "34")
+           if any(i in r["statuses"] for r in rows)]
+    labels = {i: theorem1.spec(i).equation for i in ids}
+    table = [{"scale": explain.fmt(r["scale"]), "q0": "yes" if r["contains_q0"] else "no",
+              "verdict": _status(r["verdict_without_q0"]),
+              "cells": [{"status": _status(r["statuses"].get(i, "—")),
+                         "ratio": explain.fmt(r["ratios"].get(i), 3)} for i in ids],
+              "mu": explain.fmt(r["constants"].get("mu_bar"), 4),
+              "eta": explain.fmt(r["constants"].get("eta"), 4)} for r in rows]
+    lim = sens.get("limit", {})
+    limit_rows = [(theorem1.spec(i).equation, "fails on every Ω with q_e inside" if st ==
+                   "FAILS" else "not excluded: a small Ω might satisfy it")
+                  for i, st in lim.get("conditions", {}).items()]
+    lows = [(constant_label(k)[0], explain.fmt(v, 4)) for k, v in
+            lim.get("constants_lower", {}).items()]
+    p = sens.get("p") or {}
+    p_rows = [{"p": explain.fmt(r["p"], 4),
+               "cells": [_status(r["statuses"].get(i, "—")) for i in ("34_damping", "34")],
+               "margin": explain.fmt(r["margins"].get("34"), 4)} for r in p.get("rows", [])]
+    return {"note": "", "rows": table, "ids": [labels[i] for i in ids], "limit": limit_rows,
+            "limit_constants": lows, "limit_meaning": lim.get("meaning", ""),
+            "p": {"p": explain.fmt(p.get("p"), 4), "p_max": explain.fmt(p.get("p_max"), 4),
+                  "ratio": explain.fmt(p.get("ratio"), 3), "rows": p_rows}}
+
+
+def remedies_view(cert) -> dict[str, Any]:
+    out = []
+    for r in cert.remedies:
+        out.append({"source": r.get("source", ""),
+                    "changes": [(k, explain.fmt(v, 5)) for k, v in r["changes"].items()],
+                    "ratios": ", ".join(f"{k}: {explain.fmt(v, 3)}" for k, v in
+                                        (r.get("ratios") or {}).items())})
+    return {"designs": out, "note": cert.remedies_note}
+
+
+def synthesis_view(synthesis) -> dict[str, Any] | None:
+    """The SDP gain synthesis as named fields (no object dumps)."""
+    if synthesis is None:
+        return None
+    rows = [("status", _value(synthesis.status)), ("message", synthesis.message),
+            ("Jacobian error p used", explain.fmt(synthesis.p, 4)),
+            ("α", explain.fmt(synthesis.alpha, 4)),
+            ("gain structure, cost", f"{synthesis.structure}, {synthesis.cost}")]
+    if synthesis.K_p is not None:
+        rows += [("K_p (candidate)", _gain_text(synthesis.K_p)),
+                 ("K_v (candidate)", _gain_text(synthesis.K_v)),
+                 ("cost value", explain.fmt(synthesis.cost_value, 4)),
+                 ("solver", f"{synthesis.solver} ({synthesis.solver_status})")]
+        rows += [(f"LMI check: {k}", explain.fmt(v, 4))
+                 for k, v in (synthesis.lmi_margins or {}).items()]
+    if synthesis.samples is not None:
+        rows.append(("samples of Ω in the LMIs", str(len(synthesis.samples))))
+    verdict = getattr(synthesis, "verdict", None)
+    rows.append(("rigorous re-verification", _value(verdict) if verdict is not None else
+                 "not run here: candidates are certified afresh as remedies"))
+    return {"rows": rows}
+
+
+def tuning_view(tuning) -> dict[str, Any] | None:
+    """Section 2.3's ε_I interval of the paper (the tuning assistant)."""
+    if tuning is None:
+        return None
+    rows = [("status", _value(tuning.status)),
+            ("integral condition, margin condition",
+             f"{tuning.integral_condition}, {tuning.margin_condition}"),
+            ("ε_I lower limits (integral)", explain.fmt(list(tuning.lower), 4)),
+            ("ε_I upper limits (margin)", explain.fmt(list(tuning.upper), 4)),
+            ("torque needed at the lower limits [N·m]",
+             explain.fmt(list(tuning.torque_at_lower), 4)),
+            ("torque available [N·m]", explain.fmt(list(tuning.torque_available), 4))]
+    if tuning.box is not None:
+        rows.append(("a box of ε_I where both hold", f"{explain.fmt(list(tuning.box[0]), 4)} to "
+                                                     f"{explain.fmt(list(tuning.box[1]), 4)}"))
+    return {"rows": rows, "message": tuning.message}
 
 
 def audit_view(audit: Any) -> dict[str, Any] | None:
-    """The proof audit: a summary in words, the findings per proof step, and the re-checked
-    counterexamples (states where V̇ > 0 or V ≤ 0) and bound violations."""
+    """The proof audit: a summary in words, the findings per proof step (their detail in
+    full), and the re-checked counterexamples and bound violations."""
     if audit is None:
         return None
     findings = list(audit.findings)
@@ -432,54 +572,35 @@ def audit_view(audit: Any) -> dict[str, Any] | None:
                    f"printed (GAP below), but no state where V̇ > 0 or V ≤ 0 for this design.")
     else:
         summary = "Every audited step of the proof checks out for this design."
-    rows = [{"step": f.step, "name": f.name, "status": _status(f.status),
-             "method": _value(f.method), "detail": _short(f.detail)} for f in findings]
+    rows = [{"id": getattr(f, "id", ""), "step": f.step, "name": f.name,
+             "status": _status(f.status), "method": _value(f.method), "detail": f.detail}
+            for f in findings]
 
     def cex_rows(items):
         return [{"kind": c.kind, "step": c.step, "value": f"{c.value:.6g}",
-                 "state": ", ".join(f"{k} = {_plain(v, 120)}" for k, v in c.state.items()),
-                 "recheck": _short(c.recheck), "detail": _short(c.detail)} for c in items]
+                 "state": "; ".join(f"{k} = {_text(v)}" for k, v in c.state.items()),
+                 "recheck": str(c.recheck), "detail": str(c.detail)} for c in items]
 
     return {"summary": summary, "findings": rows,
             "counterexamples": cex_rows(audit.counterexamples),
             "bound_violations": cex_rows(audit.bound_violations),
-            "settings": [(k, _plain(v, 300)) for k, v in audit.settings.items()]}
+            "settings": [(k, _text(v)) for k, v in audit.settings.items()]}
 
 
-def generic_view(obj: Any) -> dict[str, Any] | None:
-    """A result whose type the report does not know in detail (gain synthesis, proof
-    audit): its plain fields as rows, and each field that is a list of records as a table."""
-    if obj is None:
-        return None
-    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        items = {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
-    elif isinstance(obj, dict):
-        items = dict(obj)
-    elif hasattr(obj, "to_json"):
-        items = obj.to_json()
-    else:
-        return {"fields": [("value", _short(str(obj)))], "tables": []}
-    fields, tables = [], []
-    for key, value in items.items():
-        records = list(value) if isinstance(value, (list, tuple)) else []
-        if records and all(dataclasses.is_dataclass(r) and not isinstance(r, type)
-                           for r in records):
-            cols = [f.name for f in dataclasses.fields(records[0])]
-            rows = [[_plain(getattr(r, c, None), 1500 if c == "detail" else 300)
-                     for c in cols] for r in records]
-            tables.append({"title": str(key), "columns": cols, "rows": rows,
-                           "widths": _column_widths(cols, rows)})
-        elif isinstance(value, (list, tuple)) and not value:
-            fields.append((str(key), "none"))
-        else:
-            fields.append((str(key), _plain(value, 600)))
-    return {"fields": fields, "tables": tables}
-
-
-def generic_rows(obj: Any) -> list[tuple[str, str]]:
-    """(field, value) rows of :func:`generic_view` (its tables left out)."""
-    view = generic_view(obj)
-    return [] if view is None else view["fields"]
+def data_files(bundle) -> list[tuple[str, str]]:
+    """(relative path, what it holds) of the files the run writes beside the report."""
+    out = [(layout.CERTIFICATE, "the certificate (JSON): every number of this report")]
+    if bundle.simulations:
+        out += [(layout.SIMULATIONS_SUMMARY, "metrics, run facts and the paper's claims"),
+                (layout.SIMULATIONS_NPZ, "every sample of every run (NumPy)")]
+        out += [(layout.run_csv(r), f"{variant_label(r.variant)}, {r.scheme}, {r.scenario} "
+                                    f"(every 10th sample, CSV)") for r in bundle.simulations]
+    for k, mp in enumerate(bundle.maps):
+        npz, csv = layout.map_files(k)
+        out += [(npz, f"map {mp.name} (NumPy)"), (csv, f"map {mp.name} (CSV)")]
+    if bundle.maps:
+        out.append((layout.MAPS_SUMMARY, "summaries of the maps"))
+    return out
 
 
 def provenance_view(bundle, figure_seconds: float) -> dict[str, Any]:
@@ -491,7 +612,7 @@ def provenance_view(bundle, figure_seconds: float) -> dict[str, Any]:
     timings = prov.pop("timings_s", {}) or {}
     seed = prov.pop("seed", config.simulation.seed)
     sim = config.simulation
-    tolerances = [(k, _short(v)) for k, v in tol.items()]
+    tolerances = [(k, _text(v)) for k, v in tol.items()]
     given = {k.replace(".", "_") for k in tol}
     tolerances += [(k, v) for k, v in (
         ("simulation.rtol", fmt_number(sim.rtol)), ("simulation.atol", fmt_number(sim.atol)),
@@ -508,14 +629,18 @@ def provenance_view(bundle, figure_seconds: float) -> dict[str, Any]:
                                                                             "s")))
     times.append(("report figures", fmt_number(figure_seconds, 4, "s")))
     seeds = sorted({int(r.seed) for r in bundle.simulations})
+    # records the report does not show elsewhere (claims, synthesis, tuning and the
+    # sensitivity have sections of their own): short ones in the table, long ones in full in
+    # the appendix, each under its JSON path
+    shown = {"paper_claims", "gain_synthesis", "eps_I_tuning"}
+    other = [(f"provenance.{k}", v) for k, v in prov.items()]
+    other += [(f"extras.{k}", v) for k, v in (cert.extras or {}).items() if k not in shown]
+    short = [(k, _text(v)) for k, v in other if len(_text(v)) <= 200]
+    records = [(k, _json(v)) for k, v in other if len(_text(v)) > 200]
     return {
         "config_text": text, "config_sha256": cert.config_sha256, "text_sha256": text_sha,
         "sha_matches": text_sha == cert.config_sha256,
         "versions": sorted((str(k), str(v)) for k, v in (cert.versions or {}).items()),
         "seed": str(seed), "run_seeds": ", ".join(map(str, seeds)) if seeds else DASH,
-        "tolerances": tolerances, "timings": times,
-        "other": [(str(k), _short(v)) for k, v in prov.items()],
-        "extras": [(str(k), "shown in Section 6 (the paper's claims)"
-                    if k == "paper_claims" and bundle.claims else _short(v))
-                   for k, v in (cert.extras or {}).items()],
+        "tolerances": tolerances, "timings": times, "records": records, "other": short,
     }

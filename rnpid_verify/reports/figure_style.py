@@ -20,7 +20,8 @@ from matplotlib.backends.backend_svg import FigureCanvasSVG
 from matplotlib.figure import Figure
 
 __all__ = ["LineStyle", "scheme_style", "new_figure", "svg_bytes", "png_bytes", "data_uri",
-           "report_rc", "svg_size_px", "GREY_SAFE", "STATUS_COLOURS", "STATUS_HATCHES", "PNG_DPI"]
+           "report_rc", "svg_size_px", "GREY_SAFE", "STATUS_COLOURS", "STATUS_HATCHES", "PNG_DPI",
+           "CONFIGURATION_STYLES"]
 
 PNG_DPI = 150   # print quality for the PNG copies (A4 at ~7 in width is ~1000 px)
 
@@ -36,35 +37,62 @@ STATUS_HATCHES = {"HOLDS": "", "FAILS": "", "INCONCLUSIVE": "///"}
 
 @dataclass(frozen=True)
 class LineStyle:
+    """How one series is drawn: colour, dash pattern (a Matplotlib linestyle), marker and
+    line width [pt]. The dash pattern and the marker alone must tell series apart in grey."""
+
     color: str
     linestyle: str | tuple
     marker: str
     linewidth: float = 1.4
 
-    def kwargs(self, n_points: int) -> dict:
-        """Line keywords with a marker every ~1/12 of the points (tells lines apart in grey)."""
+    def kwargs(self, n_points: int, phase: float = 0.0) -> dict:
+        """Line keywords with a marker every ~1/12 of the points (tells lines apart in grey).
+
+        Parameters
+        ----------
+        n_points : int
+            Number of points of the line that will be drawn.
+        phase : float
+            Where in each marker interval the markers sit, a fraction in [0, 1): lines whose
+            data coincide get different phases so that all of their markers stay visible.
+        """
+        step = max(1, n_points // 12)
+        start = int(round((phase % 1.0) * step)) % step
         return {"color": self.color, "linestyle": self.linestyle, "marker": self.marker,
-                "markevery": max(1, n_points // 12), "markersize": 4.5,
+                "markevery": (start, step) if start else step, "markersize": 4.5,
                 "linewidth": self.linewidth, "markerfacecolor": "white"
                 if self.marker in "os^Dv" else self.color}
 
 
-# Sch.-A solid, Sch.-B dotted, as in the paper ("solid" and "dot" curves of Figs. 4-9).
+# Sch.-A solid, Sch.-B dotted, as in the paper ("solid" and "dot" curves of Figs. 4-9); they
+# alone have no marker. Every scheme has its own dash pattern and every other one a marker,
+# so that no two schemes share a (dash pattern, marker) pair.
 _SCHEME_STYLES = {
     "rnpid_simplified": LineStyle("#000000", "-", "", 1.6),
-    "rnpid": LineStyle("#0072B2", "-", "o"),
-    "rnpid_gravity": LineStyle("#0072B2", (0, (8, 2)), "s"),
     "npid_unbounded": LineStyle("#D55E00", ":", "", 2.0),
-    "npid_back_calculation": LineStyle("#009E73", "--", "^"),
-    "npid_conditional_integration": LineStyle("#CC79A7", "-.", "D"),
-    "open_loop": LineStyle("#999999", (0, (1, 3)), "x"),
+    "rnpid": LineStyle("#0072B2", (0, (7, 2)), "o"),
+    "rnpid_gravity": LineStyle("#56B4E9", (0, (7, 2, 1.5, 2)), "s"),
+    "npid_back_calculation": LineStyle("#009E73", (0, (3.5, 2)), "^"),
+    "npid_conditional_integration": LineStyle("#CC79A7", (0, (5, 1.5, 1, 1.5, 1, 1.5)), "D"),
+    "open_loop": LineStyle("#999999", (0, (1.5, 4)), "x"),
 }
-_FALLBACK = (LineStyle("#56B4E9", (0, (5, 1, 1, 1)), "v"), LineStyle("#E69F00", "--", "*"))
+# Unknown scheme names cycle through these (distinct from the named ones above).
+_FALLBACK = (LineStyle("#E69F00", (0, (10, 3)), "v"),
+             LineStyle("#F0E442", (0, (2, 1.5, 6, 1.5)), "*"))
 
 
 def scheme_style(scheme: str, index: int = 0) -> LineStyle:
     """The line style of a controller scheme (a fallback cycle for unknown names)."""
     return _SCHEME_STYLES.get(scheme, _FALLBACK[index % len(_FALLBACK)])
+
+
+# The arm drawings of the simulation section: q(0), the equilibrium q_e of x_d and the other
+# inverse-kinematics solution of x_d ("mirror", the other elbow branch).
+CONFIGURATION_STYLES = {
+    "q0": LineStyle("#0072B2", "-", "o", 4.0),
+    "q_e": LineStyle("#000000", (0, (5, 1.5)), "o", 4.0),
+    "mirror": LineStyle("#D55E00", (0, (1, 1)), "o", 4.0),
+}
 
 
 _RC = {

@@ -8,6 +8,8 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
+import numpy as np
+
 from ..certificate import (
     AssumptionResult,
     CheckStatus,
@@ -21,7 +23,7 @@ from ..config import Config
 from ..derivations.model import ArmModel
 from ..derivations.quantities import Quantities, bound_quantities
 from .assumptions import Equilibrium, find_equilibrium, initial_in_workspace, nonsingular
-from .boxes import Region
+from .boxes import Box, Classification, Region
 from .conditions import (
     actuator_margin,
     applicable,
@@ -92,8 +94,6 @@ def verdict_reason_of(assumptions: list[AssumptionResult]) -> str:
 
 def initial_configuration(config: Config, model: ArmModel):
     """q(0): given, or the solution of x(q) = x(0) on the configured elbow branch."""
-    import numpy as np
-
     if config.task.q0 is not None:
         return np.asarray(config.task.q0, dtype=float)
     sols = model.inverse_kinematics(config.task.x0, config.task.ik_branch)
@@ -223,4 +223,12 @@ def decide_conditions(config: Config, model: ArmModel, quantities: Quantities, r
                                        model.n))
         elif cid == "52":
             out.append(actuator_margin(config, model, eq.balls))
-    return out
+    return [replace(c, witness_on_boundary=on_boundary(region, c.witness_q)) for c in out]
+
+
+def on_boundary(region: Region, q) -> bool | None:
+    """Whether q lies on the boundary of Ω (within 1e-9 rad), or None without a q."""
+    if q is None:
+        return None
+    z = np.asarray(q, float)
+    return region.classify(Box(z - 1e-9, z + 1e-9)) is not Classification.INSIDE

@@ -1,11 +1,12 @@
-"""Inputs for the report tests that other stages make: synthetic feasibility maps (the maps
-module is not written yet; these follow :class:`~rnpid_verify.design.map_result.MapResult`)
-and synthetic simulation results (for bundles that must not depend on the integrators)."""
+"""Inputs for the report tests that other stages make: synthetic feasibility maps (rows keyed
+by condition id, as :class:`~rnpid_verify.design.map_result.MapResult` has them) and synthetic
+simulation results (for bundles that must not depend on the integrators)."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from rnpid_verify.design.axes import label
 from rnpid_verify.design.map_result import MapResult
 from rnpid_verify.sim.result import Metrics, SimResult, SimStatus
 
@@ -30,15 +31,15 @@ def synthetic_map_2d(name: str = "K_p against K_I") -> MapResult:
     x = np.geomspace(0.5, 200.0, 36)          # K_p scale
     y = np.linspace(0.1, 10.0, 28)            # K_I scale
     X, Y = np.meshgrid(x, y)
-    margins = {"(28)": Y - 3.0, "(33)": np.log(X / 20.0), "(34)": np.log(X / 50.0) - 0.05 * Y,
-               "(52)": 8.0 - Y}
+    margins = {"28": Y - 3.0, "33": np.log(X / 20.0), "34": np.log(X / 50.0) - 0.05 * Y,
+               "52": 8.0 - Y}
     statuses = {}
     for k, m in margins.items():
         st = np.where(m > 0, "HOLDS", "FAILS").astype(object)
         st[np.abs(m) < 0.08] = "INCONCLUSIVE"
         statuses[k] = st
     certified = np.all([s == "HOLDS" for s in statuses.values()], axis=0)
-    p_max = np.where(np.all([margins[k] > 0 for k in ("(28)", "(33)", "(52)")], axis=0),
+    p_max = np.where(np.all([margins[k] > 0 for k in ("28", "33", "52")], axis=0),
                      0.08 * np.log(X / 20.0), np.nan)
     return MapResult(name=name, x_param="K_p", x=x, y_param="K_I", y=y, statuses=statuses,
                      margins=margins, binding=_binding(statuses, margins), certified=certified,
@@ -46,20 +47,22 @@ def synthetic_map_2d(name: str = "K_p against K_I") -> MapResult:
                      units={"K_p": "N (task-space force per unit of s(x̃))",
                             "K_I": "N (task-space force per unit of s_I(w))",
                             "p_max": "m/rad (bound on ‖J − Ĵ‖, (32))"},
-                     notes="synthetic map for the report tests")
+                     notes="synthetic map for the report tests",
+                     labels={k: label(k) for k in margins})
 
 
 def synthetic_map_slice(name: str = "p slice") -> MapResult:
     """A 1-D map over p."""
     x = np.linspace(0.0, 0.3, 40)
-    margins = {"(34)": 0.12 - x, "(33)": np.full_like(x, 2.0)}
+    margins = {"34": 0.12 - x, "33": np.full_like(x, 2.0)}
     statuses = {k: np.where(m > 0, "HOLDS", "FAILS").astype(object)
                 for k, m in margins.items()}
     certified = np.all([s == "HOLDS" for s in statuses.values()], axis=0)
     return MapResult(name=name, x_param="p", x=x, y_param=None, y=None, statuses=statuses,
                      margins=margins, binding=_binding(statuses, margins), certified=certified,
                      design_point=(0.1414, None), config_p=0.1414,
-                     units={"p": "m/rad (bound on ‖J − Ĵ‖, (32))"})
+                     units={"p": "m/rad (bound on ‖J − Ĵ‖, (32))"},
+                     labels={k: label(k) for k in margins})
 
 
 def synthetic_simulation(scheme: str = "rnpid_simplified", scenario: str = "nominal",

@@ -142,7 +142,7 @@ _PROBE = """(() => {
   for (const el of document.querySelectorAll('[src],[href],[srcset],[action],[data],[poster]')) {
     for (const a of ['src', 'href', 'srcset', 'action', 'data', 'poster']) {
       const v = el.getAttribute(a);
-      if (v !== null) refs.push({tag: el.tagName, attr: a, value: v.slice(0, 60)});
+      if (v !== null) refs.push({tag: el.tagName, attr: a, value: v.slice(0, 200)});
     }
   }
   const css = [];
@@ -153,7 +153,17 @@ _PROBE = """(() => {
       }
     } catch (e) { css.push('unreadable sheet'); }
   }
+  const box = el => el ? {top: el.getBoundingClientRect().top,
+                          bottom: el.getBoundingClientRect().bottom, text: el.innerText} : null;
+  const answer = Array.from(document.querySelectorAll('#answer-table tbody tr')).map(tr => ({
+      top: tr.getBoundingClientRect().top, bottom: tr.getBoundingClientRect().bottom,
+      cells: Array.from(tr.cells).map(td => td.innerText)}));
+  const side = document.querySelector('nav.side');
+  const sideStyle = side ? getComputedStyle(side).position : null;
   return {title: document.title, text: document.body.innerText, imgs, svgs, refs, css,
+          answer, verdict: box(document.querySelector('#verdict-text')),
+          summary: box(document.querySelector('#summary')), sidePosition: sideStyle,
+          viewport: window.innerHeight,
           scripts: document.scripts.length, height: document.documentElement.scrollHeight,
           width: document.documentElement.scrollWidth};
 })()"""

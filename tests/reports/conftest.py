@@ -2,9 +2,9 @@
 
 The paper example (Section 4, Case 1, ``examples/paper_case1.toml``) is verified and
 simulated once per session (about 20 s) and rendered once per session (HTML and PDF, about
-15 s); every test module reads that one rendering. Feasibility maps are synthetic
-(:mod:`tests.reports.builders`) until the maps stage feeds the bundle. A second, small
-bundle (no simulations, no maps, no PDF) serves the tests of absent inputs and escaping.
+15 s); every test module reads that one rendering, with the design stage (fixes, remedies,
+sensitivity, synthesis) and the real maps of the run. A second, small bundle (no
+simulations, no maps, no PDF) serves the tests of absent inputs and escaping.
 """
 
 from __future__ import annotations
@@ -18,8 +18,6 @@ import pytest
 from rnpid_verify.config import config_sha256, load_config, read_config_text
 from rnpid_verify.reports import ReportBundle, build_report
 
-from .builders import synthetic_map_2d, synthetic_map_slice
-
 ROOT = Path(__file__).resolve().parents[2]
 PAPER_CASE1 = ROOT / "examples" / "paper_case1.toml"
 ARTIFACTS = ROOT / "test-artifacts" / "reports"
@@ -29,7 +27,7 @@ def _run(config, text):
     from rnpid_verify import pipeline
 
     if "stages" in inspect.signature(pipeline.run).parameters:
-        stages = pipeline.Stages(**{k: k in ("simulate", "design") for k in
+        stages = pipeline.Stages(**{k: k in ("simulate", "design", "maps") for k in
                                     (f.name for f in dataclasses.fields(pipeline.Stages))
                                     if k != "scheduler"})
         return pipeline.run(config, config_sha256(text), stages=stages)
@@ -65,8 +63,8 @@ def paper_bundle(paper_run, paper_text) -> ReportBundle:
     return ReportBundle(config=paper_run.config, config_text=paper_text,
                         certificate=paper_run.certificate,
                         verification=paper_run.verification, model=paper_run.model,
-                        simulations=sims, claims=claims,
-                        maps=[synthetic_map_2d(), synthetic_map_slice()],
+                        simulations=sims, claims=claims, maps=list(paper_run.maps),
+                        synthesis=paper_run.synthesis, tuning=paper_run.tuning,
                         timings=dict(paper_run.timings))
 
 
@@ -87,7 +85,7 @@ def paper_html_file(paper_report, artifacts) -> Path:
 def bare_bundle(paper_bundle) -> ReportBundle:
     """The paper example's certificate without simulations, maps, synthesis or audit."""
     return dataclasses.replace(paper_bundle, simulations=[], claims=[], maps=[],
-                               synthesis=None, audit=None)
+                               synthesis=None, tuning=None, audit=None)
 
 
 @pytest.fixture(scope="session")

@@ -16,7 +16,7 @@ from rnpid_verify.reports import build_report
 from rnpid_verify.reports.context import (
     conditions_rows,
     constants_rows,
-    generic_rows,
+    synthesis_view,
     verdict_view,
 )
 from rnpid_verify.reports.formatting import fmt_margin, fmt_number, formula_text
@@ -88,7 +88,8 @@ def test_failing_condition_says_what_would_have_to_change(paper_bundle):
     assert explain.fix_text(fix28) in rows["28"]["change"]
     assert rows["28"]["ratio"] == explain.fmt(paper_bundle.certificate.condition("28").ratio)
     assert rows["52"]["change"] == []                # holds: nothing to change
-    assert rows["52"]["witness"].endswith("rad")
+    assert rows["52"]["witness"] == "at q_e"            # a condition of the equilibrium
+    assert rows["33"]["witness"].endswith("on the boundary of Ω")
     assert "N·m" in rows["52"]["unit"]
 
 
@@ -107,6 +108,7 @@ def test_absent_inputs_are_said_briefly(bare_report):
     assert "No simulations were run for this report." in text
     assert "No gain synthesis was run." in text
     assert "No proof audit was run." in text
+    assert "No ε" in text
 
 
 def test_report_without_verification_or_model(bare_bundle):
@@ -148,26 +150,41 @@ class _Audit:
     notes: list
 
 
-def test_synthesis_is_shown_generically_and_the_audit_as_findings(bare_bundle):
+def test_synthesis_has_named_fields_and_the_audit_its_findings_in_full(bare_bundle,
+                                                                       paper_bundle):
     from rnpid_verify.audit import AuditFinding, AuditResult, AuditStatus, Counterexample
 
+    long_detail = "<b>x</b> is not symmetric; " + "the asymmetry grows along the path. " * 40
     findings = (AuditFinding("K_v term is a gradient", "(36)", AuditStatus.GAP, "sampled",
-                             "<b>x</b> is not symmetric"),
-                AuditFinding("(41) with the square", "(41)", AuditStatus.OK, "sampled", "fine"))
+                             long_detail, id="gradient_kv"),
+                AuditFinding("(41) with the square", "(41)", AuditStatus.OK, "sampled", "fine",
+                             id="bound_41"))
     cex = Counterexample(kind="Vdot > 0", step="(43)", lyapunov="path integral",
                          state={"q": [0.2, 0.1], "qd": [-17.0, 10.5]}, value=2.5e6,
                          float_value=2.5e6, recheck="mpmath, 50 digits", detail="")
     audit = AuditResult(findings, False, (cex,), ())
     files = build_report(dataclasses.replace(bare_bundle, audit=audit,
-                                             synthesis={"K_p": np.array([3.0, 4.0]),
-                                                        "samples": np.zeros((50, 2))}),
-                         pdf=False)
+                                             synthesis=paper_bundle.synthesis), pdf=False)
     text = _text(files.html)
-    assert "[3.0, 4.0]" in text and "array of shape (50, 2)" in text
     assert "re-checked state(s) where the Lyapunov argument fails" in text
-    assert "K_v term is a gradient" in text and "GAP" in text and "2.5e+06" in text
+    assert "term is a gradient" in text and "GAP" in text and "2.5e+06" in text
+    # the long detail in full (in the appendix), escaped
+    assert "the asymmetry grows along the path. " * 40 in text
     assert "&lt;b&gt;x&lt;/b&gt; is not symmetric" in files.html and "<b>x</b>" not in files.html
-    assert generic_rows(None) == []
+    rows = dict(synthesis_view(paper_bundle.synthesis)["rows"])
+    assert rows["status"] == paper_bundle.synthesis.status.value
+    assert synthesis_view(None) is None
+
+
+@pytest.mark.parametrize("which", ["paper_report", "bare_report"])
+def test_no_raw_dumps_and_no_cut_text(which, request):
+    """No object reprs, no array placeholders, no text cut with an ellipsis."""
+    text = _text(request.getfixturevalue(which).html)
+    for bad in ("array of shape", "Config(", "Verification(", "ConstantBound(",
+                "ConditionResult(", "MapContext(", "GainSynthesis(", " …", "...\"",
+                "lmi_margins {}"):
+        assert bad not in text, bad
+    assert not re.search(r"\b[A-Z][A-Za-z]+\([a-z_]+=", text)     # a dataclass repr
 
 
 def test_formula_text_is_readable():
@@ -187,3 +204,45 @@ def test_provenance_has_config_hash_versions_and_times(paper_report, paper_bundl
     assert "seeds of the runs shown" in text
     assert 'name = "Paper Section 4, Case 1"' in _text(paper_report.html).replace(
         "&#34;", '"')
+
+
+def test_claims_table_verdicts_equal_the_summary_json(paper_run, paper_report, tmp_path):
+    """The report and simulations/summary.json (as the CLI writes it) give each paper figure
+    the same verdict."""
+    import json
+
+    from rnpid_verify import layout
+    from rnpid_verify.cli import _write_simulations
+
+    _write_simulations(tmp_path, paper_run)
+    data = json.loads((tmp_path / layout.SIMULATIONS_SUMMARY).read_text())
+    table = paper_report.html.split('id="claims-table"', 1)[1].split("</table>", 1)[0]
+    rows = re.findall(r"<tr><td>(Figs?\. [\d–-]+)<br>.*?class=\"status [^\"]+\">[^&]*&nbsp;"
+                      r"([a-z ]+)</span>", table)
+    assert len(rows) == len(data["paper_claims"]) == 4
+    assert rows == [(c["figure"], c["verdict"]) for c in data["paper_claims"]]
+
+
+def test_every_report_figure_has_units_on_its_axes(paper_bundle):
+    """The figures the report draws from the paper run: every axis labelled with a unit."""
+    from rnpid_verify.reports.figure_style import report_rc
+    from rnpid_verify.reports.map_figures import map_figures
+    from rnpid_verify.reports.simulation_figures import group_simulations, simulation_figure
+
+    with report_rc():
+        figs = [f for mp in paper_bundle.maps for _, _, f in map_figures(mp)]
+        g = group_simulations(paper_bundle.simulations)[0]
+        figs.append(simulation_figure(g, [85.0, 85.0], [1.2, 0.9], [15.0, 15.0],
+                                      s_I_required=[64.7, 106.3],
+                                      configured="rnpid_simplified"))
+    assert len(figs) >= 3
+    for fig in figs:
+        for ax in fig.axes:
+            labels = [ax.get_xlabel(), ax.get_ylabel()]
+            if ax.get_label() == "<colorbar>":
+                assert any(labels), "a colour bar without a label"
+                continue
+            if not ax.has_data() and not ax.get_visible():
+                continue
+            for text in labels:
+                assert "[" in text and "]" in text, (fig, text)

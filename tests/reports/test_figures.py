@@ -8,7 +8,7 @@ import pytest
 from matplotlib.figure import Figure
 
 from rnpid_verify.reports.figure_style import report_rc, svg_bytes, svg_size_px
-from rnpid_verify.reports.map_figures import map_figures, overall_categories
+from rnpid_verify.reports.map_figures import map_figures
 from rnpid_verify.reports.simulation_figures import (
     envelope,
     group_simulations,
@@ -39,7 +39,7 @@ def test_simulation_figure_has_units_legend_and_limits():
         fig = simulation_figure(group, [85.0, 85.0], [1.2, 0.9], [15.0, 15.0])
         svg = svg_bytes(fig)
     labels = _labels(fig)
-    assert ("t [s]", "τ₁ applied [N·m]") in labels
+    assert ("t [s]", "τ₁ [N·m]") in labels
     assert all("[" in x and "[" in y for x, y in labels)
     assert fig.legends and "Sch.-A" in " ".join(t.get_text() for t in fig.legends[0].texts)
     torque = fig.axes[0]
@@ -68,7 +68,7 @@ def test_envelope_keeps_peaks():
     assert tt[0] == 0 and tt[-1] == 1
 
 
-@pytest.mark.parametrize("maker, n_figs", [(synthetic_map_2d, 3), (synthetic_map_slice, 1)])
+@pytest.mark.parametrize("maker, n_figs", [(synthetic_map_2d, 2), (synthetic_map_slice, 1)])
 def test_map_figures(maker, n_figs):
     mp = maker()
     with report_rc():
@@ -79,14 +79,6 @@ def test_map_figures(maker, n_figs):
     fig = made[0][2]
     assert any("[" in x for x, _ in _labels(fig))
     assert _no_pyplot_figures()
-
-
-def test_overall_map_categories():
-    mp = synthetic_map_2d()
-    cat, names = overall_categories(mp)
-    assert names[0] == "certified" and names[-1] == "inconclusive"
-    assert {"fails (28)", "fails (33)"} <= set(names)
-    assert (cat == 0).sum() == int(np.asarray(mp.certified).sum())
 
 
 @pytest.mark.parametrize("n", [1, 2, 3])

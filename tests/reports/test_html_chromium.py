@@ -9,6 +9,8 @@ from urllib.parse import urlparse
 
 import pytest
 
+from rnpid_verify import explain
+
 from .chromium import chromium_available, load_page
 
 pytestmark = [pytest.mark.browser,
@@ -38,10 +40,15 @@ def test_no_network_requests(page, paper_html_file):
     assert page.failed_requests == []
 
 
-def test_every_reference_is_inline_or_a_fragment(page):
+def test_every_reference_is_inline_a_fragment_or_a_data_file_beside_it(page, paper_bundle):
+    from rnpid_verify.reports.context import data_files
+
+    files = {path for path, _ in data_files(paper_bundle)}
     bad = [r for r in page.dom["refs"]
-           if not (r["value"].startswith("data:") or r["value"].startswith("#"))]
+           if not (r["value"].startswith("data:") or r["value"].startswith("#")
+                   or (r["tag"] == "A" and r["value"] in files))]
     assert bad == []
+    assert "certificate.json" in {r["value"] for r in page.dom["refs"]}
     assert page.dom["css"] == []          # no url(...) in any stylesheet
     assert page.dom["scripts"] == 0
 
@@ -66,11 +73,30 @@ def test_verdict_and_sections_are_shown(page):
     text = page.dom["text"]
     assert "NOT CERTIFIED (VIOLATED): Theorem 1 does not cover this design" in text
     assert "sufficient, not necessary" in text
-    for heading in ("1 Verdict", "2 The model", "3 Assumption 1 and the constants",
-                    "4 The conditions of Theorem 1", "5 Feasibility maps", "6 Simulations",
-                    "8 Provenance"):
+    heads = ("1 The answer", "2 The conditions in detail", "3 Sensitivity to Ω and p",
+             "4 Simulations by paper figure", "5 Feasibility maps", "7 The model",
+             "8 Assumption 1 and the constants", "10 Data files and provenance")
+    for heading in heads:
         assert heading in text
-    assert text.index("1 Verdict") < text.index("2 The model")
+    assert [text.index(h) for h in heads] == sorted(text.index(h) for h in heads)
+    assert page.dom["sidePosition"] == "fixed"       # the side contents stay in view
+
+
+def test_the_first_screen_is_the_answer(page, paper_bundle):
+    """Without scrolling: the verdict, the summary sentence and one row per condition with
+    its required, actual and ratio."""
+    cert = paper_bundle.certificate
+    screen = page.dom["viewport"]
+    assert page.dom["verdict"]["bottom"] <= screen
+    assert page.dom["summary"]["bottom"] <= screen
+    assert cert.summary[0].split(" — ")[0][:40] in page.dom["summary"]["text"].replace("\n", " ")
+    rows = page.dom["answer"]
+    assert len(rows) == len(cert.conditions)
+    assert all(r["bottom"] <= screen for r in rows)
+    for r, c in zip(rows, cert.conditions):
+        assert r["cells"][0] == c.equation.replace("_", "")     # K_v shows as K<sub>v</sub>
+        assert r["cells"][4] == explain.fmt(c.ratio, 3)
+        assert r["cells"][2] == explain.fmt(c.required, 4)
 
 
 def test_screenshot_is_not_blank(page):

@@ -13,6 +13,7 @@ import sys
 
 import pytest
 
+from rnpid_verify import explain
 from rnpid_verify.reports import build_report
 
 pypdf = pytest.importorskip("pypdf")
@@ -53,11 +54,25 @@ def test_pdf_has_the_constants_table(pages_text, paper_bundle):
 
 def test_pdf_has_the_conditions(pages_text, paper_bundle):
     text = _flat(" ".join(pages_text))
-    assert "The conditions of Theorem 1" in text
+    assert "The conditions in detail" in text
     for c in paper_bundle.certificate.conditions:
         assert c.equation.split(":")[0] in text
-    assert "What would have to change" in text
+    assert "best fix (one parameter)" in _flat(pages_text[0])
     assert "FAILS" in text and "HOLDS" in text
+
+
+def test_page_1_is_the_answer(pages_text, paper_bundle):
+    """The verdict, the summary sentences and one row per condition with required, actual
+    and ratio, all on the first page; the conditions in detail start by page 3."""
+    first = _flat(pages_text[0])
+    cert = paper_bundle.certificate
+    for line in cert.summary:
+        assert _flat(line.replace("_", ""))[:50] in first.replace("_", ""), line
+    for c in cert.conditions:
+        assert re.search(re.escape(explain.fmt(c.ratio, 3)), first), c.id
+        assert explain.fmt(c.required, 4) in first and explain.fmt(c.actual, 4) in first
+    start = next(k for k, t in enumerate(pages_text) if "2 The conditions in detail" in _flat(t))
+    assert start <= 2
 
 
 def test_pdf_has_page_numbers_toc_and_bookmarks(pdf, pages_text):
@@ -65,14 +80,19 @@ def test_pdf_has_page_numbers_toc_and_bookmarks(pdf, pages_text):
     assert n >= 8
     for k in (1, n):
         assert f"page {k} of {n}" in _flat(pages_text[k - 1])
-    toc = _flat(pages_text[0])
+    toc_page = next(t for t in pages_text if "Contents" in t)
+    toc = _flat(toc_page)
+    names = ("The answer", "The model", "Simulations by paper figure",
+             "Data files and provenance")
     pages = {name: int(p) for name, p in re.findall(
-        r"(Verdict|The model|Simulations|Provenance)[\s.]*?(\d+)", toc)}
-    assert pages.get("Verdict") == 1
-    assert 1 < pages["The model"] < pages["Simulations"] < pages["Provenance"] <= n
-    assert "8 Provenance" in _flat(pages_text[pages["Provenance"] - 1])
+        r"(" + "|".join(names) + r")[\s.]*?(\d+)", toc)}
+    assert pages.get("The answer") == 1
+    assert 1 < pages["Simulations by paper figure"] < pages["The model"] < \
+        pages["Data files and provenance"] <= n
+    assert "10 Data files and provenance" in _flat(pages_text[pages["Data files and provenance"]
+                                                               - 1])
     titles = list(_outline_titles(pdf.outline))
-    assert any("Verdict" in t for t in titles) and any("Provenance" in t for t in titles)
+    assert any("The answer" in t for t in titles) and any("provenance" in t for t in titles)
 
 
 def _outline_titles(items):
