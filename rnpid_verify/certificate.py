@@ -72,6 +72,14 @@ class ConstantBound:
     boxes: int = 0
     seconds: float = 0.0
 
+    def __post_init__(self) -> None:
+        # An infinite or NaN "bound" bounds nothing (an overflow, a failed enclosure): it is
+        # stored as no bound, so that no consumer can compare against it and conclude.
+        for name in ("upper", "lower"):
+            v = getattr(self, name)
+            if v is not None and not math.isfinite(v):
+                object.__setattr__(self, name, None)
+
 
 @dataclass(frozen=True)
 class Fix:

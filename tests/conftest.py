@@ -43,3 +43,16 @@ def paper_model(paper_case1):
     from rnpid_verify.derivations.model import build_model
 
     return build_model(paper_case1)
+
+
+@pytest.fixture(scope="session")
+def certified_config():
+    return parse_config(load_example_dict("certified_two_link.toml"))
+
+
+@pytest.fixture(scope="session")
+def certified_context(certified_config):
+    """The certified example's model, Ω, q_e and workspace constants, computed once."""
+    from rnpid_verify.design import MapContext
+
+    return MapContext.build(certified_config)

@@ -200,6 +200,14 @@ def _finding(fid, name, step, status, method, detail, numbers=None, witness=None
                         witness, id=fid)
 
 
+def _unevaluated(fid, name, step, res, numbers=None) -> AuditFinding:
+    """INCONCLUSIVE: not one sampled state could be evaluated, so nothing was searched."""
+    return _finding(fid, name, step, "INCONCLUSIVE", SAMPLED,
+                    f"no state could be evaluated ({'; '.join(res.notes) or 'no sample'}; "
+                    f"{res.samples} points): nothing was searched, nothing is known",
+                    (numbers or {}) | {"samples": res.samples})
+
+
 def _lyap_id(base: str, lyap: str) -> str:
     return f"{base}_{'G' if lyap == PROOF_G else 'path'}"
 
@@ -874,6 +882,9 @@ def _check_vdot(ctx: AuditContext, tag: str, key: str, lyap: str
                          exclude=lambda Z: ~ctx.far_from_qe(Z), seed_offset=22)
     numbers.update({"max_sup_Vdot_over_dq2": res.best_value, "samples": res.samples,
                     "local_starts": res.starts})
+    if res.best_z is None:
+        return _unevaluated(_lyap_id("vdot_43", lyap), f"(43) V̇ ≤ 0 ({lyap})", "(43)", res,
+                            numbers), []
     q = np.asarray(res.best_z)
     qd = qd_star(q)
     cex = []
@@ -934,6 +945,10 @@ def check_falsification(ctx: AuditContext) -> tuple[list[AuditFinding], list[Cou
 
     res = _search_states(ctx, 0, [], [], lambda z: -V0(z)[1], recheck=recheck_V, exclude=excl,
                          seed_offset=23)
+    if res.best_z is None:
+        out.append(_unevaluated("v_positive_35", "(35) V > 0 (path-integral V)", "(35)", res))
+        f, c = _check_U(ctx)
+        return out + [f], cex + c
     q = np.asarray(res.best_z)
     qd = witness_qd(q)
     numbers = {"min_V0_over_dq2": -res.best_value, "samples": res.samples,

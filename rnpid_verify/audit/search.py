@@ -67,7 +67,9 @@ class FalsificationResult:
     """Outcome of :func:`falsify`: the best value found, the local optima, the confirmed ones.
 
     ``best_value`` is the largest float objective seen (samples and local optima) at
-    ``best_z``; ``confirmed`` lists the re-checked points that exceed the threshold.
+    ``best_z``, NaN when no sample could be evaluated (then nothing is known, and every
+    "no counterexample found" test on it must abstain); ``confirmed`` lists the re-checked
+    points that exceed the threshold.
     """
 
     best_z: tuple[float, ...] | None
@@ -163,11 +165,14 @@ def falsify(objective: ca.Function, lower, upper, *, samples: int = 2000, starts
         Z = Z[~np.asarray(exclude(Z), dtype=bool)]
     notes: list[str] = []
     if Z.shape[0] == 0:
-        return FalsificationResult(None, -math.inf, 0, 0, threshold=threshold,
+        return FalsificationResult(None, math.nan, 0, 0, threshold=threshold,
                                    notes=("no feasible sample",))
     with np.errstate(all="ignore"):
         vals = _batched(objective, Z)
     vals = np.where(np.isfinite(vals), vals, -np.inf)
+    if not np.any(np.isfinite(vals)):  # an overflow or NaN everywhere: absence proves nothing
+        return FalsificationResult(None, math.nan, int(Z.shape[0]), 0, threshold=threshold,
+                                   notes=("no sample could be evaluated",))
     scale = float(np.linalg.norm(hi - lo)) or 1.0
     order = np.argsort(-vals)
     picked = _distinct(Z, order, starts, scale)

@@ -25,6 +25,7 @@ from flint import arb, arb_mat
 
 from ..certificate import ConstantBound, Status, jsonable
 from ..config import Config, parse_config
+from ..errors import ConfigError
 from ..derivations.codegen import to_arb
 from ..derivations.model import ArmModel
 from ..verify.boxes import point_balls
@@ -85,7 +86,10 @@ def workspace_rows(config: Config, model: ArmModel, verification: Verification, 
     for k, s in enumerate(scales):
         say(k / len(scales), f"Ω scaled by {s} about q_e")
         cfg_s = scaled_workspace(config, q_e, s)
-        v = verify(cfg_s, model, checks)
+        try:
+            v = verify(cfg_s, model, checks)
+        except ConfigError:  # the scaled Ω lost every point (q_e on its boundary): stop here
+            break
         a = v.assumption("q0_in_workspace")
         rows.append(_row(s, v, a is not None and a.status is Status.HOLDS))
     return rows

@@ -21,7 +21,7 @@ import numpy as np
 
 from ..config import Config
 from ..derivations.model import ArmModel, build_model
-from .result import SimResult
+from .result import SimResult, SimStatus
 from .simulate import SimOptions, simulate
 from .tolerances import (
     CLAIM_CONVERGED_ERROR,
@@ -184,7 +184,6 @@ def _claim(key, figure, case, statement, parts, checks) -> Claim:
 def _windup_checks(a, b) -> list[tuple[bool, str]]:
     ma, mb = a.metrics if a else None, b.metrics if b else None
     sat_b = bool(mb and mb.total_saturation_time > 0)
-    sat_a = bool(ma and ma.total_saturation_time > 0)
     wind_b = bool(mb and mb.windup_time > 0)
     more_os = bool(ma and mb and mb.max_overshoot > ma.max_overshoot + CLAIM_OVERSHOOT_MARGIN)
     longer = bool(ma and mb and (mb.settling_time is None and ma.settling_time is not None or
@@ -199,19 +198,27 @@ def _windup_checks(a, b) -> list[tuple[bool, str]]:
          else "Sch.-B does not overshoot more than Sch.-A"),
         (longer, "Sch.-B settles later than Sch.-A" if longer
          else "Sch.-B does not settle later than Sch.-A"),
-        (not sat_a, "Sch.-A's actuators do not saturate" if not sat_a
-         else "Sch.-A's actuators saturate"),
+        (_unsaturated(a), "Sch.-A's actuators do not saturate" if _unsaturated(a)
+         else "Sch.-A's actuators saturate (or its run did not reach t_final)"),
         (conv_a, "Sch.-A converges to x_d" if conv_a
          else "Sch.-A does not converge to x_d (steady-state error above "
               f"{100 * CLAIM_CONVERGED_ERROR:g} % of ‖x̃(0)‖ or not settled)"),
     ]
 
 
+def _unsaturated(r: SimResult | None) -> bool:
+    """The run reached t_final and its torque never saturated (a missing or failed run says
+    nothing about saturation)."""
+    return bool(r and r.success and r.metrics and r.metrics.total_saturation_time == 0)
+
+
 def _unstable(r: SimResult | None) -> bool:
+    """The error does not decay, or the state blew up; a solver that gave up (step limit,
+    an error) is no evidence of instability."""
     if r is None:
         return False
     if not r.success:
-        return True
+        return r.status in (SimStatus.DIVERGED, SimStatus.NONFINITE)
     m = r.metrics
     return m is not None and m.settling_time is None and \
         m.error_envelope_ratio >= CLAIM_GROWTH_RATIO
@@ -234,13 +241,14 @@ def paper_claims(results: list[SimResult]) -> list[Claim]:
     if case == 1:
         a, b = A["nominal"], B["nominal"]
         sat_b = bool(b and b.metrics and b.metrics.total_saturation_time > 0)
-        sat_a = bool(a and a.metrics and a.metrics.total_saturation_time > 0)
+        calm_a = _unsaturated(a)
         claims.append(_claim(
             "case1_fig4_saturation", "Fig. 4", 1,
             "Case 1 without τ_d, noise or friction: the applied torque of Sch.-B saturates, "
             "that of Sch.-A does not.", [("Sch.-A", a), ("Sch.-B", b)],
             [(sat_b, "Sch.-B saturates" if sat_b else "Sch.-B never saturates"),
-             (not sat_a, "Sch.-A does not saturate" if not sat_a else "Sch.-A saturates")]))
+             (calm_a, "Sch.-A does not saturate" if calm_a else
+              "Sch.-A saturates (or its run did not reach t_final)")]))
         claims.append(_claim(
             "case1_fig5_windup", "Fig. 5", 1,
             "Case 1 without τ_d, noise or friction: Sch.-B winds up, with large overshoot and "
@@ -255,14 +263,15 @@ def paper_claims(results: list[SimResult]) -> list[Claim]:
         a9 = _find(results, a_law, "nominal", FIG9_VARIANT)
         b9 = _find(results, SCHEME_B, "nominal", FIG9_VARIANT)
         conv = _converged(a9)
-        sat9 = bool(a9 and a9.metrics and a9.metrics.total_saturation_time > 0)
+        calm9 = _unsaturated(a9)
         claims.append(_claim(
             "case1_fig9_orientation", "Fig. 9", 1,
             "Case 1 with uncertain lengths and a 10° orientation error of the task frame "
             "(Fig. 3(b)), no τ_d, noise or friction: Sch.-A remains effective.",
             [("Sch.-A", a9), ("Sch.-B", b9)],
             [(conv, "Sch.-A converges to x_d" if conv else "Sch.-A does not converge to x_d"),
-             (not sat9, "Sch.-A does not saturate" if not sat9 else "Sch.-A saturates")]))
+             (calm9, "Sch.-A does not saturate" if calm9 else
+              "Sch.-A saturates (or its run did not reach t_final)")]))
     elif case == 2:
         a = A["nominal"]
         conv = _converged(a)

@@ -110,11 +110,17 @@ class InfResult:
 
 
 def _safe_bound(upper_bound: Callable[[Box], float], box: Box) -> float:
+    """``upper_bound(box)``, or ``inf`` (no bound) when it fails or is not a number.
+
+    A bound of ``-inf`` would drop the box from the search; for a real function that is only
+    true of a box outside the region, which :meth:`Region.classify` decides rigorously, so
+    ``-inf`` (e.g. a float overflow of a huge negative ball) bounds nothing here.
+    """
     try:
         u = float(upper_bound(box))
     except ArithmeticError:  # e.g. a ball division by zero in user code
         return math.inf
-    return math.inf if math.isnan(u) else u
+    return u if math.isfinite(u) else math.inf
 
 
 def _safe_values(values: Callable[[np.ndarray], np.ndarray], Z: np.ndarray) -> np.ndarray:

@@ -34,7 +34,7 @@ from .conditions import (
     condition_48,
 )
 from .constants import ConstantsEngine
-from .workspace import is_convex, workspace_region
+from .workspace import is_convex, point_of_workspace, workspace_region
 
 __all__ = ["Verification", "verify", "verdict_of", "verdict_reason_of", "model_invalid",
            "initial_configuration", "assumption_1", "model_properties", "decide_conditions"]
@@ -150,6 +150,7 @@ def verify(config: Config, model: ArmModel, model_checks: list[ModelCheck],
     t = time.perf_counter()
     quantities = bound_quantities(model)
     region = workspace_region(config, model, quantities)
+    point_of_workspace(config, region, hints=[initial_configuration(config, model)])
     seconds["quantities"] = time.perf_counter() - t
     say(0.05, "Assumption 1: nonsingular Jacobians, unique equilibrium, initial state")
     t = time.perf_counter()

@@ -11,6 +11,8 @@ M q̈ = −Cq̇ − K_pq̃ − K_vq̇.
 
 from __future__ import annotations
 
+import math
+
 import casadi as ca
 import mpmath
 import numpy as np
@@ -138,3 +140,22 @@ def test_falsify_rejects_bad_input():
         falsify(f, [0, 1], [1, 0])
     with pytest.raises(ValueError, match="length 3"):
         falsify(f, [0, 0, 0], [1, 1, 1])
+
+
+def test_an_audit_step_whose_search_evaluates_nothing_is_inconclusive(certified_audit,
+                                                                       monkeypatch):
+    """A search that evaluated no state (an overflow everywhere) once read as "no
+    counterexample found", i.e. OK."""
+    from rnpid_verify.audit import checks
+    from rnpid_verify.audit.search import FalsificationResult
+
+    blank = FalsificationResult(None, math.nan, 0, 0, notes=("planted",))
+    monkeypatch.setattr(checks, "_search_states", lambda *a, **k: blank)
+    a = certified_audit
+    ctx = checks.AuditContext.create(a.config, a.model, a.verification, samples=64, seed=0,
+                                     starts=2, thorough=False, qd_max=1.0, varpi_max=None)
+    findings, cex = checks.check_falsification(ctx)
+    by_id = {f.id: f for f in findings}
+    for fid in ("vdot_43_G", "vdot_43_path", "v_positive_35"):
+        assert by_id[fid].status.value == "INCONCLUSIVE", fid
+    assert not cex
