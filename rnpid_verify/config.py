@@ -1,42 +1,402 @@
 """The configuration schema: one validated, frozen description of an arm, its estimate,
 the task, the workspace Ω, the controller and the run settings.
 
-``load_config(path)`` is the only function that opens a file; ``parse_config(mapping)`` is
-pure and is what tests call. Every error is a :class:`~rnpid_verify.errors.ConfigError`
-whose message starts with the key path (``controller.K_p: ...``). Units are SI: metres,
+``load_config(path)`` is the only function that opens a file; ``parse_config_text(text,
+name)`` reads TOML text and ``parse_config(mapping)`` is pure and is what tests call. Every
+error is a :class:`~rnpid_verify.errors.ConfigError` whose message starts with the key path
+(``controller.K_p: ...``) and says what is allowed and what was given. Units are SI: metres,
 radians, seconds, newton-metres, kilograms.
+
+Numbers are strict: a number field takes a TOML integer or float, never a boolean or a
+string; a count takes an integer only. Each physical input is bounded by one of the
+intervals below (README, "Input limits"): generous for any real arm, and small enough that
+no bound or simulation overflows.
 """
 
 from __future__ import annotations
 
 import difflib
 import hashlib
+import json
 import math
+import os
+import re
+import stat
+import sys
 import tomllib
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, get_args, get_origin
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    PlainValidator,
+    ValidationError,
+    ValidationInfo,
+    model_validator,
+)
 
 from .errors import ConfigError
 
 __all__ = [
-    "Config", "load_config", "parse_config", "config_sha256", "MAX_CONFIG_BYTES",
-    "Kinematics", "Estimate", "Arm", "Task", "Workspace", "Shaping", "Controller",
-    "Verification", "Simulation", "LuGre", "Disturbance", "Noise", "Maps", "Report",
+    "Config", "load_config", "parse_config", "parse_config_text", "read_config_text",
+    "config_sha256", "MAX_CONFIG_BYTES", "MAX_NESTING", "Interval",
+    "Kinematics", "Estimate", "Arm", "Task", "Workspace", "Shaping", "IntegralShaping",
+    "Controller", "Verification", "Simulation", "LuGre", "Disturbance", "Noise", "Maps",
+    "Report",
 ]
 
 MAX_CONFIG_BYTES = 1_000_000  # a hand-written arm description is a few kB
 MAX_JOINTS = 6
+# Tables and lists inside one another: a valid config needs 4 (workspace.constraints.0.a)
+MAX_NESTING = 8
 
-Finite = Annotated[float, Field(allow_inf_nan=False)]
-Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
-Vector = tuple[Finite, ...]
-PositiveVector = tuple[Positive, ...]
-GainSpec = Positive | tuple[Positive, ...] | tuple[tuple[Finite, ...], ...]
-Formula = str
+
+# Input limits --------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Interval:
+    """The allowed values of a number, [lo, hi] or (lo, hi] (``open_below``), with its unit
+    for messages."""
+
+    lo: float
+    hi: float
+    unit: str = ""
+    open_below: bool = False
+
+    def __contains__(self, x: float) -> bool:
+        above = self.lo < x if self.open_below else self.lo <= x
+        return above and x <= self.hi
+
+    def __str__(self) -> str:
+        text = f"{'(' if self.open_below else '['}{_fmt(self.lo)}, {_fmt(self.hi)}]"
+        return f"{text} {self.unit}" if self.unit else text
+
+
+def _fmt(x: float) -> str:
+    """1e7 rather than 1e+07 or 10000000."""
+    if x != 0 and (abs(x) >= 1e4 or abs(x) < 1e-3):
+        mantissa, exponent = f"{x:.6e}".split("e")
+        return f"{mantissa.rstrip('0').rstrip('.')}e{int(exponent)}"
+    return f"{x:.6g}"
+
+
+# Geometry: 100 m links are six times Canadarm2's 17 m; Ω and q(0) within ±100 rad
+# (16 turns) cover any multi-turn joint; task positions within 1 km of the base.
+LENGTH = Interval(0.0, 100.0, "m", open_below=True)
+COM = Interval(0.0, 100.0, "m")
+ANGLE = Interval(-100.0, 100.0, "rad")
+POSITION = Interval(-1e3, 1e3, "m")
+ORIENTATION_OFFSET = Interval(-360.0, 360.0, "deg")
+JOINT_VELOCITY = Interval(-1e3, 1e3, "rad/s")      # 1e3 rad/s is about 9500 rpm
+INTEGRATOR_STATE = Interval(-1e6, 1e6)             # w(0) of (21)
+JACOBIAN_ERROR = Interval(0.0, 1e4, "m", open_below=True)  # p of (32); ‖J − Ĵ‖ < 2e3 here
+# Dynamics: 100 t per link; 1e5 kg m^2 is a 100 t mass at 1 m; |g| up to 100 times Earth's.
+MASS = Interval(0.0, 1e5, "kg", open_below=True)
+INERTIA = Interval(0.0, 1e5, "kg m^2")
+GRAVITY = Interval(-1e3, 1e3, "m/s^2")
+# Controller: gains up to 1e9 (the paper's are 1 to 30); τ̄ up to 1e7 N m, beyond any
+# joint actuator.
+GAIN = Interval(0.0, 1e9, open_below=True)        # scalar and diagonal gains
+GAIN_ENTRY = Interval(-1e9, 1e9)                   # entries of a full gain matrix
+ALPHA = Interval(0.0, 1e6, open_below=True)
+SLOPE = Interval(0.0, 1e9, open_below=True)        # ρ and m of Definition 1
+ZONE = Interval(0.0, 1e6, open_below=True)         # ε of Definition 1
+TORQUE_LIMIT = Interval(0.0, 1e7, "N m", open_below=True)
+GRAVITY_SCALE = Interval(0.0, 100.0)
+BACK_CALCULATION_GAIN = Interval(0.0, 1e6, "1/s", open_below=True)
+# Ω: constraint a·q ≥ b; |det J| of 100 m links is at most 1e4 m^2.
+CONSTRAINT_COEFFICIENT = Interval(-1e6, 1e6)
+CONSTRAINT_BOUND = Interval(-1e9, 1e9, "rad")
+SINGULARITY_MARGIN = Interval(0.0, 1e4)
+# Verification
+RELATIVE_TOLERANCE = Interval(0.0, 1.0, open_below=True)
+ACTUATOR_MARGIN = Interval(0.0, 1e7, "N m", open_below=True)   # δ of (52), as τ̄
+DISTURBANCE_BOUND = Interval(0.0, 1e7, "N m")
+BOX_BUDGET = (1, 10_000_000)     # counts [lo, hi]; 500 times the default 20000
+MULTISTART = (1, 10_000)
+# Simulation: integrator tolerances between near machine precision and 10 %.
+DURATION = Interval(0.0, 1e4, "s", open_below=True)
+SOLVER_TOLERANCE = Interval(1e-14, 1e-1)
+SEED = (0, 2**32 - 1)
+FREQUENCY = Interval(0.0, 1e4, "Hz", open_below=True)
+SAMPLE_RATE = Interval(0.0, 1e6, "Hz", open_below=True)
+FRICTION_STIFFNESS = Interval(0.0, 1e9, "N m/rad", open_below=True)   # σ0
+FRICTION_DAMPING = Interval(0.0, 1e6, "N m s/rad", open_below=True)   # σ1
+VISCOUS_FRICTION = Interval(0.0, 1e6, "N m s/rad")                    # σ2
+FRICTION_LEVEL = Interval(0.0, 1e7, "N m", open_below=True)           # f_c, f_s, as τ̄
+STRIBECK_VELOCITY = Interval(0.0, 1e3, "rad/s", open_below=True)
+DISTURBANCE_AMPLITUDE = Interval(0.0, 1e7, "N m")
+ANGLE_NOISE = Interval(0.0, 100.0, "rad")
+VELOCITY_NOISE = Interval(0.0, 1e3, "rad/s")
+POSITION_NOISE = Interval(0.0, 1e3, "m")
+RELATIVE_ERROR = Interval(0.0, 1.0)                # campaign: std of l̂_i / l_i
+ORIENTATION_STD = Interval(0.0, 360.0, "deg")
+Q0_SPREAD = Interval(0.0, 100.0, "rad")
+CAMPAIGN_RUNS = (0, 100_000)
+MAP_RESOLUTION = (2, 2000)
+# Text
+MAX_NAME_CHARS = 200
+MAX_DESCRIPTION_CHARS = 5000
+
+
+# Field types: each checks its value and says what is allowed -------------------------
+
+class _Invalid(ValueError):
+    """A value a field does not allow; the message says what is allowed and what came."""
+
+
+def _invalid(allowed: str, value: Any, detail: str = "") -> _Invalid:
+    return _Invalid(f"must be {allowed}; got {_show(value)}" + (f" ({detail})" if detail
+                                                               else ""))
+
+
+def _show(value: Any, limit: int = 80) -> str:
+    """``value`` as TOML would spell it, at most ``limit`` characters, unprintable
+    characters escaped."""
+    text = _toml_text(value, limit)
+    text = "".join(c if c.isprintable() else f"\\u{ord(c):04x}" for c in text[:limit + 1])
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def _toml_text(value: Any, limit: int) -> str:
+    if isinstance(value, (bool, np.bool_)):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return json.dumps(value[:limit], ensure_ascii=False)
+    if isinstance(value, (int, np.integer)):
+        return str(value) if abs(value) < 10 ** limit else f"an integer of over {limit} digits"
+    if isinstance(value, (float, np.floating)):
+        return repr(float(value))
+    if isinstance(value, (tuple, list)):
+        parts, size = [], 0
+        for v in value:
+            parts.append(_toml_text(v, limit))
+            size += len(parts[-1]) + 2
+            if size > limit:
+                break
+        return "[" + ", ".join(parts) + "]"
+    if isinstance(value, dict):
+        return "a table"
+    return str(value)[:limit]
+
+
+def _kind(value: Any) -> str:
+    """What a value is, in TOML's words."""
+    for types, name in (((bool, np.bool_), "a boolean"), (str, "a string"),
+                        ((int, np.integer), "an integer"), ((float, np.floating), "a float"),
+                        ((tuple, list), "a list"), (dict, "a table")):
+        if isinstance(value, types):
+            return name
+    return f"a {type(value).__name__}"   # a TOML date or time
+
+
+class _NotAllowed(Exception):
+    """Why one number is not allowed (a short phrase)."""
+
+
+def _number(value: Any, interval: Interval, allow_inf: bool = False) -> float:
+    """``value`` as a float if it is a number in ``interval`` (or inf when allowed)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(
+            value, (int, np.integer, float, np.floating)):
+        raise _NotAllowed(f"{_kind(value)}, not a number")
+    try:
+        x = float(value)
+    except OverflowError:  # an integer beyond the float range
+        raise _NotAllowed("out of range") from None
+    if allow_inf and x == math.inf:
+        return x
+    if not math.isfinite(x):
+        raise _NotAllowed("not a finite number")
+    if x not in interval:
+        raise _NotAllowed("out of range")
+    return x
+
+
+def _numbers(value: tuple, interval: Interval, allow_inf: bool = False) -> tuple[float, ...]:
+    out = []
+    for k, v in enumerate(value):
+        try:
+            out.append(_number(v, interval, allow_inf))
+        except _NotAllowed as why:
+            raise _NotAllowed(f"entry {k} is {_show(v)}: {why}") from None
+    return tuple(out)
+
+
+def _detail(why: _NotAllowed) -> str:
+    # for a single number "out of range" repeats what the message already says
+    return "" if str(why) == "out of range" else str(why)
+
+
+def _joints(info: ValidationInfo) -> int | None:
+    """The number of joints, when parse_config could tell it from kinematics.lengths."""
+    return (info.context or {}).get("joints")
+
+
+def number_in(interval: Interval, *, allow_inf: bool = False):
+    """A number in ``interval`` (TOML integer or float)."""
+    allowed = f"a number in {interval}" + (" or inf" if allow_inf else "")
+
+    def check(value):
+        try:
+            return _number(value, interval, allow_inf)
+        except _NotAllowed as why:
+            raise _invalid(allowed, value, _detail(why)) from None
+    return Annotated[Any, PlainValidator(check)]
+
+
+def vector_in(interval: Interval, entries: str = "one per joint", *, sized: bool = True):
+    """A list of numbers in ``interval``; ``sized``: n of them (checked by Config)."""
+    def check(value, info: ValidationInfo):
+        n = _joints(info) if sized else None
+        allowed = f"a list of {f'{n} ' if n else ''}numbers in {interval} ({entries})"
+        if not isinstance(value, tuple):
+            raise _invalid(allowed, value)
+        try:
+            return _numbers(value, interval)
+        except _NotAllowed as why:
+            raise _invalid(allowed, value, str(why)) from None
+    return Annotated[Any, PlainValidator(check)]
+
+
+def per_joint_in(interval: Interval, *, allow_inf: bool = False):
+    """A number in ``interval`` (the same on every axis) or a list of them, one per joint."""
+    def check(value, info: ValidationInfo):
+        n = _joints(info)
+        allowed = (f"a number in {interval}{' or inf' if allow_inf else ''}, or a list of "
+                   f"{f'{n} ' if n else ''}such numbers (one per joint)")
+        try:
+            if isinstance(value, tuple) and value:
+                return _numbers(value, interval, allow_inf)
+            return _number(value, interval, allow_inf)
+        except _NotAllowed as why:
+            raise _invalid(allowed, value, _detail(why)) from None
+    return Annotated[Any, PlainValidator(check)]
+
+
+def pair_in(interval: Interval, what: str):
+    """A list of two numbers in ``interval``."""
+    allowed = f"a list of 2 numbers in {interval} ({what})"
+
+    def check(value):
+        if not (isinstance(value, tuple) and len(value) == 2):
+            raise _invalid(allowed, value)
+        try:
+            return _numbers(value, interval)
+        except _NotAllowed as why:
+            raise _invalid(allowed, value, str(why)) from None
+    return Annotated[Any, PlainValidator(check)]
+
+
+def count_in(lo: int, hi: int):
+    """An integer in [lo, hi]: never a boolean, a float (1e9) or a string."""
+    allowed = f"an integer in [{lo}, {hi}]"
+
+    def check(value):
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+            raise _invalid(allowed, value, f"{_kind(value)}, not an integer")
+        if not lo <= value <= hi:
+            raise _invalid(allowed, value)
+        return int(value)
+    return Annotated[Any, PlainValidator(check)]
+
+
+def _flag(value):
+    if isinstance(value, bool):
+        return value
+    raise _invalid("true or false", value)
+
+
+Flag = Annotated[Any, PlainValidator(_flag)]
+
+# C0 controls except tab and newline, DEL, C1 controls
+_CONTROL = re.compile("[\x00-\x08\x0b-\x1f\x7f-\x9f]")
+
+
+def _text(value: Any, allowed: str, max_chars: int | None = None) -> str:
+    if not isinstance(value, str):
+        raise _invalid(allowed, value)
+    if max_chars is not None and len(value) > max_chars:
+        raise _Invalid(f"must be {allowed}; got {len(value)} characters")
+    bad = _CONTROL.search(value)
+    if bad:
+        raise _invalid(allowed, value, f"control character U+{ord(bad.group()):04X} at "
+                                       f"position {bad.start()}")
+    return value
+
+
+def text_up_to(max_chars: int):
+    """Free text of at most ``max_chars`` characters without control characters (tab and
+    newline allowed): it is shown in the report and the PDF."""
+    allowed = (f"text of at most {max_chars} characters without control characters "
+               f"(tab and newline are allowed)")
+    return Annotated[Any, PlainValidator(lambda value: _text(value, allowed, max_chars))]
+
+
+def _formula_vector(value, info: ValidationInfo):
+    n = _joints(info)
+    allowed = f"a list of {f'{n} ' if n else ''}formula strings (one per joint)"
+    if not isinstance(value, tuple):
+        raise _invalid(allowed, value)
+    return tuple(_text(v, allowed) for v in value)
+
+
+def _formula_matrix(value, info: ValidationInfo):
+    n = _joints(info) or "n"
+    allowed = f"a {n}x{n} matrix of formula strings (a list of {n} rows of {n})"
+    if not (isinstance(value, tuple) and all(isinstance(r, tuple) for r in value)):
+        raise _invalid(allowed, value)
+    return tuple(tuple(_text(v, allowed) for v in row) for row in value)
+
+
+FormulaVector = Annotated[Any, PlainValidator(_formula_vector)]
+FormulaMatrix = Annotated[Any, PlainValidator(_formula_matrix)]
+
+
+def _gain_allowed(n: int | str) -> str:
+    return (f"a positive number, a list of {n} positive numbers, or a {n}x{n} symmetric "
+            f"positive definite matrix (a list of {n} rows), with every entry at most "
+            f"{_fmt(GAIN.hi)} in magnitude")
+
+
+def _gain(value, info: ValidationInfo):
+    """A gain as given: a positive number, a tuple (diagonal) or a tuple of rows. Its size,
+    symmetry and definiteness are checked by :func:`gain_matrix` once n is known."""
+    allowed = _gain_allowed(_joints(info) or "n")
+    try:
+        if not isinstance(value, tuple):
+            return _number(value, GAIN)
+        if not value:
+            raise _NotAllowed("an empty list")
+        rows = [isinstance(v, tuple) for v in value]
+        if not any(rows):
+            return _numbers(value, GAIN)
+        if not all(rows):
+            raise _NotAllowed("numbers and rows mixed")
+        for k, row in enumerate(value):
+            if len(row) != len(value):
+                raise _NotAllowed(f"row {k} has {len(row)} entries, not {len(value)}")
+        return tuple(_numbers(row, GAIN_ENTRY) for row in value)
+    except _NotAllowed as why:
+        raise _invalid(allowed, value, _detail(why)) from None
+
+
+def _jacobian_error(value):
+    if isinstance(value, str) and value == "derive":
+        return value
+    allowed = f'a number in {JACOBIAN_ERROR}, or "derive" to bound it over Ω'
+    try:
+        return _number(value, JACOBIAN_ERROR)
+    except _NotAllowed as why:
+        # "derive" is a string too: "a string, not a number" would mislead
+        raise _invalid(allowed, value, "" if isinstance(value, str) else _detail(why)) \
+            from None
+
+
+Gain = Annotated[Any, PlainValidator(_gain)]
+JacobianErrorBound = Annotated[Any, PlainValidator(_jacobian_error)]
 
 
 class _Section(BaseModel):
@@ -52,7 +412,7 @@ class Kinematics(_Section):
     one link, (x, y) for two, (x, y, θ_n) for three.
     """
 
-    lengths: PositiveVector                          # l_i [m]
+    lengths: vector_in(LENGTH)                       # l_i [m]
     angles: Literal["absolute", "relative"] = "absolute"
     convention: Literal["paper", "standard"] = "paper"
 
@@ -60,11 +420,11 @@ class Kinematics(_Section):
 class Estimate(_Section):
     """The controller's kinematic model, which gives Ĵ(q) (Fig. 3)."""
 
-    lengths: PositiveVector                          # l̂_i [m], Fig. 3(a)
-    orientation_offset_deg: Finite = 0.0             # Δθ [deg], task-frame rotation, Fig. 3(b)
-    jacobian_printed: tuple[tuple[Formula, ...], ...] | None = None  # a printed Ĵ(q) to check
+    lengths: vector_in(LENGTH)                       # l̂_i [m], Fig. 3(a)
+    orientation_offset_deg: number_in(ORIENTATION_OFFSET) = 0.0  # Δθ [deg], Fig. 3(b)
+    jacobian_printed: FormulaMatrix | None = None    # a printed Ĵ(q) to check
     jacobian_source: Literal["derived", "printed"] = "derived"  # the Ĵ the controller uses
-    p: Positive | Literal["derive"] = "derive"       # bound (32) on ‖J − Ĵ‖ over Ω
+    p: JacobianErrorBound = "derive"                 # bound (32) on ‖J − Ĵ‖ over Ω
 
     @model_validator(mode="after")
     def _printed_present(self):
@@ -82,13 +442,13 @@ class Arm(_Section):
     """
 
     model: Literal["planar", "matrices"]
-    masses: PositiveVector | None = None             # m_i [kg]
-    com: tuple[NonNegative, ...] | None = None       # centre of mass along link i [m]
-    inertias: tuple[NonNegative, ...] | None = None  # I_i about the centre of mass [kg m^2]
-    gravity: tuple[Finite, Finite] = (0.0, 9.8)      # gravity acceleration, task frame [m/s^2]
-    M: tuple[tuple[Formula, ...], ...] | None = None
-    g: tuple[Formula, ...] | None = None
-    C_printed: tuple[tuple[Formula, ...], ...] | None = None
+    masses: vector_in(MASS) | None = None            # m_i [kg]
+    com: vector_in(COM) | None = None                # centre of mass along link i [m]
+    inertias: vector_in(INERTIA) | None = None       # I_i about the centre of mass [kg m^2]
+    gravity: pair_in(GRAVITY, "the gravity acceleration in the task frame") = (0.0, 9.8)
+    M: FormulaMatrix | None = None
+    g: FormulaVector | None = None
+    C_printed: FormulaMatrix | None = None
     C_source: Literal["christoffel", "printed"] = "christoffel"
 
     @model_validator(mode="after")
@@ -116,12 +476,12 @@ class Task(_Section):
     """Set point x_d and initial state: joint angles q0, or a task position x0 plus the
     inverse-kinematics branch (the sign of the elbow angle θ_2 − θ_1 for two links)."""
 
-    x_d: Vector                                      # desired posture x_d [m]
-    q0: Vector | None = None                         # q(0) [rad]
-    x0: Vector | None = None                         # x(0) [m]
+    x_d: vector_in(POSITION, "one per task coordinate")  # desired posture x_d [m]
+    q0: vector_in(ANGLE) | None = None               # q(0) [rad]
+    x0: vector_in(POSITION, "one per task coordinate") | None = None  # x(0) [m]
     ik_branch: Literal["positive", "negative"] | None = None
-    qd0: Vector | None = None                        # q̇(0) [rad/s], default 0
-    w0: Vector | None = None                         # w(0) of (21), default 0
+    qd0: vector_in(JOINT_VELOCITY) | None = None     # q̇(0) [rad/s], default 0
+    w0: vector_in(INTEGRATOR_STATE) | None = None    # w(0) of (21), default 0
 
     @model_validator(mode="after")
     def _one_initial_state(self):
@@ -135,8 +495,8 @@ class Task(_Section):
 class HalfSpace(_Section):
     """The half-space a·q ≥ b of joint space."""
 
-    a: Vector
-    b: Finite
+    a: vector_in(CONSTRAINT_COEFFICIENT)
+    b: number_in(CONSTRAINT_BOUND)
 
 
 class Workspace(_Section):
@@ -144,10 +504,10 @@ class Workspace(_Section):
     linear constraint a·q ≥ b and, when ``singularity_margin`` m > 0, |det J(q)| ≥ m and
     |det Ĵ(q)| ≥ m. With m = 0 the tool must prove J and Ĵ nonsingular on all of Ω."""
 
-    q_lower: Vector
-    q_upper: Vector
+    q_lower: vector_in(ANGLE)
+    q_upper: vector_in(ANGLE)
     constraints: tuple[HalfSpace, ...] = ()
-    singularity_margin: NonNegative = 0.0
+    singularity_margin: number_in(SINGULARITY_MARGIN) = 0.0
 
     @model_validator(mode="after")
     def _ordered(self):
@@ -167,23 +527,21 @@ class Shaping(_Section):
     """
 
     shape: Literal["saturation", "tanh", "sine"] = "saturation"
-    rho: PositiveVector | Positive                   # ρ_i
-    eps: tuple[Annotated[float, Field(gt=0)], ...] | Annotated[float, Field(gt=0)]  # ε_i
-    m: PositiveVector | Positive | None = None       # m_i
+    rho: per_joint_in(SLOPE)                         # ρ_i
+    eps: per_joint_in(ZONE)                          # ε_i
+    m: per_joint_in(SLOPE) | None = None             # m_i
 
-    @field_validator("eps")
-    @classmethod
-    def _no_nan(cls, v):
-        for x in (v if isinstance(v, tuple) else (v,)):
-            if math.isnan(x):
-                raise ValueError("must be a number, got nan")
-        return v
+
+class IntegralShaping(Shaping):
+    """s_I of (23): as :class:`Shaping`, and ε_I = inf is the unbounded integral (Sch.-B)."""
+
+    eps: per_joint_in(ZONE, allow_inf=True)          # ε_I,i
 
 
 class GravityEstimate(_Section):
     """ĝ(q) of (51): the model's g(q) times a scale (1 = exact compensation)."""
 
-    scale: NonNegative = 1.0
+    scale: number_in(GRAVITY_SCALE) = 1.0
 
 
 class Controller(_Section):
@@ -196,32 +554,26 @@ class Controller(_Section):
 
     law: Literal["rnpid", "rnpid_simplified", "rnpid_gravity", "npid_unbounded",
                  "npid_back_calculation", "npid_conditional_integration"] = "rnpid"
-    K_p: GainSpec
-    K_v: GainSpec
-    K_I: GainSpec
-    alpha: Positive                                  # α
+    K_p: Gain
+    K_v: Gain
+    K_I: Gain
+    alpha: number_in(ALPHA)                          # α
     s: Shaping                                       # s(·), (22)
-    s_I: Shaping                                     # s_I(·), (23); ε_I may be inf
-    tau_max: PositiveVector | Positive               # τ̄_i [N m], (17)
+    s_I: IntegralShaping                             # s_I(·), (23); ε_I may be inf
+    tau_max: per_joint_in(TORQUE_LIMIT)              # τ̄_i [N m], (17)
     gravity_estimate: GravityEstimate = GravityEstimate()
-    back_calculation_gain: Positive = 5.0            # K_t [1/s] of back-calculation
-
-    @model_validator(mode="after")
-    def _s_finite(self):
-        eps = self.s.eps if isinstance(self.s.eps, tuple) else (self.s.eps,)
-        if any(math.isinf(e) for e in eps):
-            raise _keyed("s.eps", "must be finite (only s_I.eps may be inf)")
-        return self
+    back_calculation_gain: number_in(BACK_CALCULATION_GAIN) = 5.0  # K_t [1/s]
 
 
 class Verification(_Section):
     """Settings of the certificate (issue: verification engine)."""
 
-    relative_tolerance: Positive = 1e-3   # target gap (upper - lower) / |upper| per constant
-    box_budget: Annotated[int, Field(gt=0)] = 20000
-    multistart: Annotated[int, Field(gt=0)] = 64
-    delta: PositiveVector | Positive = 1.0           # δ of (52)/(53) [N m]
-    disturbance_bound: tuple[NonNegative, ...] | NonNegative = 0.0  # |τ_d,i| of (47)-(49) [N m]
+    # target gap (upper - lower) / |upper| per constant
+    relative_tolerance: number_in(RELATIVE_TOLERANCE) = 1e-3
+    box_budget: count_in(*BOX_BUDGET) = 20000
+    multistart: count_in(*MULTISTART) = 64
+    delta: per_joint_in(ACTUATOR_MARGIN) = 1.0      # δ of (52)/(53) [N m]
+    disturbance_bound: per_joint_in(DISTURBANCE_BOUND) = 0.0  # |τ_d,i| of (47)-(49) [N m]
     T_s_set: Literal["decoupled", "coupled"] = "decoupled"
     kv_term_33: Literal["printed", "alpha"] = "printed"  # K_v term of (33)/(37): as printed or α·
     mu_bar_form: Literal["norm", "componentwise"] = "norm"
@@ -232,12 +584,12 @@ class Verification(_Section):
 class LuGre(_Section):
     """LuGre friction per joint, Section 4 (56)."""
 
-    sigma0: Positive = 1e5          # σ0 [N m / rad]
-    sigma1: Positive = math.sqrt(1e5)  # σ1 [N m s / rad]
-    sigma2: NonNegative = 0.4       # σ2 [N m s / rad]
-    f_c: Positive = 4.0             # Coulomb level [N m]
-    f_s: Positive = 6.0             # stiction level [N m]
-    v_s: Positive = 0.001           # Stribeck velocity [rad/s]
+    sigma0: number_in(FRICTION_STIFFNESS) = 1e5            # σ0 [N m / rad]
+    sigma1: number_in(FRICTION_DAMPING) = math.sqrt(1e5)   # σ1 [N m s / rad]
+    sigma2: number_in(VISCOUS_FRICTION) = 0.4              # σ2 [N m s / rad]
+    f_c: number_in(FRICTION_LEVEL) = 4.0                   # Coulomb level [N m]
+    f_s: number_in(FRICTION_LEVEL) = 6.0                   # stiction level [N m]
+    v_s: number_in(STRIBECK_VELOCITY) = 0.001              # Stribeck velocity [rad/s]
 
 
 class Disturbance(_Section):
@@ -247,46 +599,47 @@ class Disturbance(_Section):
     project's choice.
     """
 
-    random_std: tuple[NonNegative, ...] = (1.0, 0.0)        # [N m], variance 1 (N m)^2
-    square_amplitude: tuple[NonNegative, ...] = (0.0, 1.0)  # [N m]
-    square_frequency: Positive = 0.5                        # [Hz]
-    chirp_amplitude: tuple[NonNegative, ...] = (0.0, 1.0)   # [N m]
-    chirp_f0: Positive = 0.1                                # [Hz]
-    chirp_f1: Positive = 2.0                                # [Hz]
-    chirp_duration: Positive = 20.0                         # [s]
-    sample_rate: Positive = 1000.0                          # [Hz] of the random signal
+    # [N m] per joint; random_std: variance 1 (N m)^2 on joint 1
+    random_std: vector_in(DISTURBANCE_AMPLITUDE, sized=False) = (1.0, 0.0)
+    square_amplitude: vector_in(DISTURBANCE_AMPLITUDE, sized=False) = (0.0, 1.0)
+    square_frequency: number_in(FREQUENCY) = 0.5                     # [Hz]
+    chirp_amplitude: vector_in(DISTURBANCE_AMPLITUDE, sized=False) = (0.0, 1.0)
+    chirp_f0: number_in(FREQUENCY) = 0.1                             # [Hz]
+    chirp_f1: number_in(FREQUENCY) = 2.0                             # [Hz]
+    chirp_duration: number_in(DURATION) = 20.0                       # [s]
+    sample_rate: number_in(SAMPLE_RATE) = 1000.0                     # [Hz] of the random part
 
 
 class Noise(_Section):
     """Zero-mean Gaussian measurement noise on the measured signals (standard deviations)."""
 
-    q_std: NonNegative = 1e-4       # [rad]
-    qd_std: NonNegative = 1e-3      # [rad/s]
-    x_std: NonNegative = 1e-4       # [m]
-    sample_rate: Positive = 1000.0  # [Hz]
+    q_std: number_in(ANGLE_NOISE) = 1e-4          # [rad]
+    qd_std: number_in(VELOCITY_NOISE) = 1e-3      # [rad/s]
+    x_std: number_in(POSITION_NOISE) = 1e-4       # [m]
+    sample_rate: number_in(SAMPLE_RATE) = 1000.0  # [Hz]
 
 
 class Campaign(_Section):
     """A Monte-Carlo campaign of the configured law (0 runs: none)."""
 
-    runs: Annotated[int, Field(ge=0, le=100_000)] = 0
-    length_error: NonNegative = 0.05        # relative std of each estimated length l̂_i
-    orientation_std_deg: NonNegative = 2.0  # std of the task-frame offset Δθ [deg]
-    q0_spread: NonNegative = 0.05           # each q_i(0) shifted by U(−spread, spread) [rad]
+    runs: count_in(*CAMPAIGN_RUNS) = 0
+    length_error: number_in(RELATIVE_ERROR) = 0.05           # relative std of each l̂_i
+    orientation_std_deg: number_in(ORIENTATION_STD) = 2.0    # std of the offset Δθ [deg]
+    q0_spread: number_in(Q0_SPREAD) = 0.05   # each q_i(0) shifted by U(−spread, spread) [rad]
     scenario: Literal["nominal", "perturbed"] = "perturbed"
 
 
 class Simulation(_Section):
-    t_final: Positive = 20.0                 # [s]
-    dt_output: Positive = 0.001              # output grid [s]
+    t_final: number_in(DURATION) = 20.0                 # [s]
+    dt_output: number_in(DURATION) = 0.001              # output grid [s]
     schemes: tuple[Literal["rnpid", "rnpid_simplified", "rnpid_gravity", "npid_unbounded",
                            "npid_back_calculation", "npid_conditional_integration"], ...] = (
         "rnpid_simplified", "npid_unbounded", "npid_back_calculation",
         "npid_conditional_integration")
     scenarios: tuple[Literal["nominal", "perturbed"], ...] = ("nominal", "perturbed")
-    seed: Annotated[int, Field(ge=0)] = 0
-    rtol: Positive = 1e-8
-    atol: Positive = 1e-10
+    seed: count_in(*SEED) = 0
+    rtol: number_in(SOLVER_TOLERANCE) = 1e-8
+    atol: number_in(SOLVER_TOLERANCE) = 1e-10
     lugre: LuGre = LuGre()
     disturbance: Disturbance = Disturbance()
     noise: Noise = Noise()
@@ -294,14 +647,14 @@ class Simulation(_Section):
 
 
 class Maps(_Section):
-    enabled: bool = True
-    resolution: Annotated[int, Field(ge=2, le=2000)] = 100
+    enabled: Flag = True
+    resolution: count_in(*MAP_RESOLUTION) = 100
     # Axis ranges; None: derived from the certificate's constants, centred on the design
     # (see rnpid_verify.design.maps.map_ranges).
-    K_p_range: tuple[Positive, Positive] | None = None
-    K_v_range: tuple[Positive, Positive] | None = None
-    K_I_range: tuple[Positive, Positive] | None = None
-    eps_I_range: tuple[Positive, Positive] | None = None
+    K_p_range: pair_in(GAIN, "[low, high]") | None = None
+    K_v_range: pair_in(GAIN, "[low, high]") | None = None
+    K_I_range: pair_in(GAIN, "[low, high]") | None = None
+    eps_I_range: pair_in(ZONE, "[low, high]") | None = None
 
     @model_validator(mode="after")
     def _ordered_ranges(self):
@@ -313,16 +666,16 @@ class Maps(_Section):
 
 
 class Report(_Section):
-    title: str | None = None
-    html: bool = True
-    pdf: bool = True
+    title: text_up_to(MAX_NAME_CHARS) | None = None
+    html: Flag = True
+    pdf: Flag = True
 
 
 class Config(_Section):
     """The whole configuration. ``n`` is the number of joints."""
 
-    name: Annotated[str, Field(max_length=200)] = "rnpid-verify run"
-    description: Annotated[str, Field(max_length=5000)] = ""
+    name: text_up_to(MAX_NAME_CHARS) = "rnpid-verify run"
+    description: text_up_to(MAX_DESCRIPTION_CHARS) = ""
     kinematics: Kinematics
     estimate: Estimate
     arm: Arm
@@ -420,11 +773,18 @@ def gain_matrix(value, n: int, path: str) -> np.ndarray:
     """A gain given as a scalar (times I), a diagonal, or a full symmetric positive definite
     matrix."""
     if isinstance(value, tuple) and value and isinstance(value[0], tuple):
+        if len(value) != n or any(len(row) != n for row in value):
+            raise ConfigError(f"a full gain matrix must be {n}x{n} (a list of {n} rows of "
+                              f"{n}), got {len(value)} rows of "
+                              f"{', '.join(str(len(row)) for row in value)}", path)
         mat = np.asarray(value, dtype=float)
-        if mat.shape != (n, n):
-            raise ConfigError(f"matrix must be {n}x{n}, got shape {mat.shape}", path)
-        if not np.allclose(mat, mat.T, rtol=0, atol=0):
-            raise ConfigError("matrix must be symmetric", path)
+        i, j = np.unravel_index(np.argmax(np.abs(mat - mat.T)), mat.shape)
+        if mat[i, j] != mat[j, i]:
+            raise ConfigError(f"a full gain matrix must be symmetric, got entry [{i}][{j}] = "
+                              f"{mat[i, j]:.6g} and [{j}][{i}] = {mat[j, i]:.6g}", path)
+    elif isinstance(value, tuple) and len(value) not in (1, n):
+        raise ConfigError(f"must be {_gain_allowed(n)}; got a list of {len(value)} numbers",
+                          path)
     else:
         mat = np.diag(per_axis(value, n, path))
     eig = np.linalg.eigvalsh(mat)
@@ -458,14 +818,30 @@ def _fields_at(loc: tuple) -> list[str]:
     """Names of the fields of the section that ``loc`` points into (for 'did you mean')."""
     cls: Any = Config
     for part in loc[:-1]:
+        if isinstance(part, int):  # an entry of a list of tables (workspace.constraints)
+            continue
         field = getattr(cls, "model_fields", {}).get(part)
         if field is None:
             return []
         ann = field.annotation
+        if get_origin(ann) is tuple:
+            ann = get_args(ann)[0]
         cls = ann if isinstance(ann, type) and issubclass(ann, BaseModel) else None
         if cls is None:
             return []
     return list(getattr(cls, "model_fields", {}))
+
+
+# What pydantic's own checks (tables, lists, choices) mean, in the words of a TOML file
+_KIND_ALLOWED = {
+    "model_type": "a table (a [section] or an inline table { key = value })",
+    "model_attributes_type": "a table (a [section] or an inline table { key = value })",
+    "dict_type": "a table (a [section] or an inline table { key = value })",
+    "tuple_type": "a list",
+    "list_type": "a list",
+    "string_type": "a string",
+    "bool_type": "true or false",
+}
 
 
 def _format_validation_error(exc: ValidationError) -> ConfigError:
@@ -473,9 +849,6 @@ def _format_validation_error(exc: ValidationError) -> ConfigError:
     # A misspelt key shows up twice (unknown + missing): report the spelling first.
     err = sorted(errors, key=lambda e: e["type"] != "extra_forbidden")[0]
     loc = tuple(err["loc"])
-    # Drop union-branch labels that pydantic inserts into locations.
-    loc = tuple(p for p in loc if not (isinstance(p, str) and ("[" in p or p in
-                                       ("tuple", "float", "str", "int", "bool"))))
     path = ".".join(str(p) for p in loc)
     kind = err["type"]
     ctx_err = err.get("ctx", {}).get("error")
@@ -486,6 +859,8 @@ def _format_validation_error(exc: ValidationError) -> ConfigError:
         return ConfigError(ctx_err.message, full)
     if isinstance(ctx_err, ConfigError):
         return ConfigError(str(ctx_err.args[0]).split(": ", 1)[-1], ctx_err.path or path)
+    if isinstance(ctx_err, _Invalid):
+        return ConfigError(str(ctx_err), path)
     if kind == "extra_forbidden":
         key = str(loc[-1])
         close = difflib.get_close_matches(key, _fields_at(loc), n=1, cutoff=0.5)
@@ -493,61 +868,113 @@ def _format_validation_error(exc: ValidationError) -> ConfigError:
         return ConfigError(f"unknown key {key!r}{hint}", path)
     if kind == "missing":
         return ConfigError("required key is missing", path)
-    if kind == "finite_number":
-        return ConfigError("must be a finite number (got nan or inf)", path)
-    msg = err["msg"]
-    if "input" in err and kind not in ("missing",):
-        shown = repr(err["input"])
-        msg = f"{msg} (got {shown[:80]})"
-    return ConfigError(msg, path)
+    if kind == "literal_error":
+        expected = err.get("ctx", {}).get("expected", "").replace("'", '"')  # as TOML
+        return ConfigError(f"must be one of {expected}; got {_show(err.get('input'))}", path)
+    allowed = _KIND_ALLOWED.get(kind)
+    if allowed is not None:
+        return ConfigError(f"must be {allowed}; got {_show(err.get('input'))}", path)
+    return ConfigError(f"is not allowed here ({err['msg']}); got {_show(err.get('input'))}",
+                       path)
 
 
 def parse_config(data: dict) -> Config:
     """Validate a mapping (as read from TOML) into a :class:`Config`."""
     if not isinstance(data, dict):
         raise ConfigError("the configuration must be a table of sections")
+    data = _tuples(data)
     try:
-        return Config.model_validate(_tuples(data))
+        return Config.model_validate(data, context={"joints": _joint_count(data)})
     except ValidationError as exc:
         raise _format_validation_error(exc) from None
     except _KeyedError as exc:
         raise ConfigError(exc.message, exc.path) from None
 
 
-def _tuples(obj):
-    """TOML arrays become tuples so that the frozen models hold immutable values."""
+def _joint_count(data: dict) -> int | None:
+    """n as kinematics.lengths gives it, for the wording of messages (None if unclear)."""
+    kinematics = data.get("kinematics")
+    lengths = kinematics.get("lengths") if isinstance(kinematics, dict) else None
+    if isinstance(lengths, tuple) and 1 <= len(lengths) <= MAX_JOINTS:
+        return len(lengths)
+    return None
+
+
+def _tuples(obj, path: tuple = ()):
+    """TOML arrays become tuples so that the frozen models hold immutable values. Nesting is
+    capped so that no input can exhaust the stack here or in validation."""
+    if isinstance(obj, (dict, list, tuple)) and len(path) >= MAX_NESTING:
+        raise ConfigError(f"tables and lists are nested more than {MAX_NESTING} levels deep "
+                          f"here; a configuration needs at most 4", ".".join(map(str, path)))
     if isinstance(obj, dict):
-        return {k: _tuples(v) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return tuple(_tuples(v) for v in obj)
+        return {k: _tuples(v, (*path, k)) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return tuple(_tuples(v, (*path, k)) for k, v in enumerate(obj))
     return obj
 
 
+_FILE_KINDS = ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a named pipe (FIFO)"),
+               (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+               (stat.S_ISSOCK, "a socket"))
+
+
+def _require_regular_file(path: Path, mode: int) -> None:
+    if not stat.S_ISREG(mode):
+        kind = next((name for test, name in _FILE_KINDS if test(mode)), "not a regular file")
+        raise ConfigError(f"cannot read {path}: it is {kind}, not a regular file")
+
+
 def read_config_text(path: str | Path) -> str:
-    """Read a config file as UTF-8 text with a size cap."""
+    """Read a config file as UTF-8 text: a regular file of at most MAX_CONFIG_BYTES.
+
+    Pipes and devices are refused before reading (a FIFO or /dev/zero would block or never
+    end); the file is opened non-blocking and checked again, in case it was swapped for a
+    FIFO after the first check, and at most one byte beyond the limit is read."""
     path = Path(path)
     try:
-        size = path.stat().st_size
+        info = path.stat()
     except OSError as exc:
-        raise ConfigError(f"cannot read {path}: {exc.strerror}") from None
-    if size > MAX_CONFIG_BYTES:
-        raise ConfigError(f"{path} is {size} bytes; the limit is {MAX_CONFIG_BYTES}")
+        raise ConfigError(f"cannot read {path}: {exc.strerror or exc}") from None
+    _require_regular_file(path, info.st_mode)
+    if info.st_size > MAX_CONFIG_BYTES:
+        raise ConfigError(f"{path} is {info.st_size} bytes; the limit is {MAX_CONFIG_BYTES}")
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
     try:
-        return path.read_bytes().decode("utf-8")
+        fd = os.open(path, flags)
+        with os.fdopen(fd, "rb") as fh:
+            _require_regular_file(path, os.fstat(fh.fileno()).st_mode)
+            raw = fh.read(MAX_CONFIG_BYTES + 1)
+    except OSError as exc:
+        raise ConfigError(f"cannot read {path}: {exc.strerror or exc}") from None
+    if len(raw) > MAX_CONFIG_BYTES:
+        raise ConfigError(f"{path} is more than {MAX_CONFIG_BYTES} bytes; that is the limit")
+    try:
+        return raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise ConfigError(f"{path} is not UTF-8 text (byte {exc.start})") from None
-    except OSError as exc:
-        raise ConfigError(f"cannot read {path}: {exc.strerror}") from None
+
+
+def parse_config_text(text: str, name: str = "the configuration") -> Config:
+    """Parse TOML ``text`` (``name`` says where it came from in messages) and validate it.
+
+    Every failure of the TOML reader is a ConfigError: a syntax error, nesting deep enough
+    to exhaust its recursion, an integer beyond Python's int-string conversion limit."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{name} is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(f"{name} nests lists or inline tables too deeply to read; a "
+                          f"configuration needs at most 4 levels") from None
+    except ValueError:
+        raise ConfigError(f"{name} holds an integer too long to read (at most "
+                          f"{sys.get_int_max_str_digits()} digits)") from None
+    return parse_config(data)
 
 
 def load_config(path: str | Path) -> Config:
     """Read, parse and validate a TOML configuration file."""
-    text = read_config_text(path)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{Path(path).name} is not valid TOML: {exc}") from None
-    return parse_config(data)
+    return parse_config_text(read_config_text(path), Path(path).name)
 
 
 def config_sha256(text: str) -> str:

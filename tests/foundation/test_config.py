@@ -90,7 +90,7 @@ def test_negative_mass(paper_case1_dict):
     for k in ("M", "g", "C_printed", "C_source"):
         arm.pop(k)
     arm.update(model="planar", masses=[1.0, -2.0], com=[0.4, 0.4], inertias=[0.1, 0.1])
-    _expect(paper_case1_dict, "arm.masses", "greater than 0")
+    _expect(paper_case1_dict, "arm.masses", r"in \(0, 1e5\] kg .*entry 1 is -2\.0")
 
 
 def test_gain_not_positive_definite(paper_case1_dict):
