@@ -1,14 +1,23 @@
 """Checks of the model (DESIGN.md: "the tool checks the paper's printed model rather than
 trusting it"). Each check is exact (SymPy simplification to zero) where it says PASS, and a
 FAIL carries a configuration at which the failure is evaluated.
+
+Simplification of formulas the user wrote (a ``matrices`` arm, a printed C or Ĵ) runs under
+the time limit of :mod:`.deadline`; past it, or when a residual simplifies to an undefined
+value, the check raises a :class:`~rnpid_verify.errors.ConfigError` naming the key.
 """
 
 from __future__ import annotations
+
+import contextlib
+from collections.abc import Callable
 
 import numpy as np
 import sympy as sp
 
 from ..certificate import CheckStatus, ModelCheck
+from ..errors import ConfigError
+from .deadline import simplification_deadline
 from .mechanics import planar_dynamics
 from .model import ArmModel, exact
 
@@ -19,6 +28,32 @@ _PROBE_SEED = 20240613  # probe points of the checks: the same in every run and 
 
 def _probe() -> np.random.Generator:
     return np.random.default_rng(_PROBE_SEED)
+
+
+def _user_formulas(model: ArmModel, key: str):
+    """The time limit for simplifying the formulas of ``key`` when the user wrote them; no
+    limit for the M and g a planar arm's parameters give."""
+    if key in ("arm.M", "arm.g") and model.source != "matrices":
+        return contextlib.nullcontext()
+    return simplification_deadline(key)
+
+
+def _simplifier(model: ArmModel, key: str) -> Callable[[sp.Expr], sp.Expr]:
+    """``sp.simplify`` for expressions built from the formulas of ``key``: each call under
+    the time limit when the user wrote them, and a result that is undefined (a division by
+    zero in disguise) refused."""
+    undefined = (sp.S.ComplexInfinity, sp.S.NaN, sp.S.Infinity, sp.S.NegativeInfinity)
+
+    def simplify(expr: sp.Expr) -> sp.Expr:
+        with _user_formulas(model, key):
+            out = sp.simplify(expr)
+        if out.has(*undefined):
+            raise ConfigError(f"the formulas are undefined once simplified ({expr} simplifies "
+                              f"to {out}: a division by an expression that is 0 for every q)",
+                              key)
+        return out
+
+    return simplify
 
 
 def _is_zero(expr: sp.Expr) -> bool:
@@ -38,11 +73,13 @@ def _worst_point(expr_matrix: sp.Matrix, symbols, ranges, samples: int = 400):
     return float(vals[k]), pts[:, k]
 
 
-def skew_symmetry_residual(M: sp.Matrix, C: sp.Matrix, q, qd) -> sp.Matrix:
-    """N + Nᵀ for N = Ṁ − 2C; property (7) holds for every y iff this is zero."""
+def skew_symmetry_residual(M: sp.Matrix, C: sp.Matrix, q, qd,
+                           simplify: Callable[[sp.Expr], sp.Expr] = sp.simplify) -> sp.Matrix:
+    """N + Nᵀ for N = Ṁ − 2C; property (7) holds for every y iff this is zero. ``simplify``
+    is applied to each entry."""
     Mdot = sum((sp.diff(M, qi) * qdi for qi, qdi in zip(q, qd)), sp.zeros(*M.shape))
     N = Mdot - 2 * C
-    return (N + N.T).applyfunc(sp.simplify)
+    return (N + N.T).applyfunc(simplify)
 
 
 def inertial_fit(model: ArmModel) -> dict:
@@ -99,7 +136,9 @@ def inertial_fit(model: ArmModel) -> dict:
         if np.max(np.abs(np.array(G[i]) @ null), initial=0.0) < 1e-9:
             pred = sum(sp.Float(v, 10) * sp.expand(g_lin[i]).coeff(p)
                        for p, v in zip(params, theta))
-            determined[i] = sp.nsimplify(sp.simplify(pred), tolerance=1e-8, rational=False)
+            with _user_formulas(model, "arm.g"):  # the fitted values come from the user's M
+                determined[i] = sp.nsimplify(sp.simplify(pred), tolerance=1e-8,
+                                             rational=False)
     return {"params": dict(zip(params, theta)), "residual_M": resid_M,
             "residual_joint": resid_joint, "determined_g": determined}
 
@@ -110,7 +149,7 @@ def model_checks(model: ArmModel, q_ranges) -> list[ModelCheck]:
     checks: list[ModelCheck] = []
     vel_ranges = [(-1.0, 1.0)] * model.n
 
-    asym = (model.M - model.M.T).applyfunc(sp.simplify)
+    asym = (model.M - model.M.T).applyfunc(_simplifier(model, "arm.M"))
     checks.append(ModelCheck(
         "M symmetric", "(3)", "M(q)",
         CheckStatus.PASS if all(e == 0 for e in asym) else CheckStatus.FAIL,
@@ -118,7 +157,7 @@ def model_checks(model: ArmModel, q_ranges) -> list[ModelCheck]:
         else f"M − Mᵀ = {asym.tolist()}", id="M_symmetric"))
 
     gJ = model.g.jacobian(sp.Matrix(q))
-    gasym = (gJ - gJ.T).applyfunc(sp.simplify)
+    gasym = (gJ - gJ.T).applyfunc(_simplifier(model, "arm.g"))
     conservative = all(e == 0 for e in gasym)
     checks.append(ModelCheck(
         "g is a gradient", "(3)", "g(q)",
@@ -127,11 +166,12 @@ def model_checks(model: ArmModel, q_ranges) -> list[ModelCheck]:
         else f"∂g/∂q is not symmetric: ∂g/∂q − (∂g/∂q)ᵀ = {gasym.tolist()}",
         id="g_gradient"))
 
-    for label, C, cid in (("Christoffel C", model.C_christoffel, "skew_christoffel"),
-                          ("printed C", model.C_printed, "skew_printed")):
+    for label, C, cid, key in (
+            ("Christoffel C", model.C_christoffel, "skew_christoffel", "arm.M"),
+            ("printed C", model.C_printed, "skew_printed", "arm.C_printed")):
         if C is None:
             continue
-        res = skew_symmetry_residual(model.M, C, q, qd)
+        res = skew_symmetry_residual(model.M, C, q, qd, simplify=_simplifier(model, key))
         if all(e == 0 for e in res):
             checks.append(ModelCheck(f"skew-symmetry of Ṁ − 2C ({label})", "(7)", label,
                                      CheckStatus.PASS,
@@ -146,7 +186,8 @@ def model_checks(model: ArmModel, q_ranges) -> list[ModelCheck]:
                 f"(q, q̇) = {np.round(at, 4).tolist()}", id=cid))
 
     if model.C_printed is not None:
-        diff = (model.C_printed - model.C_christoffel).applyfunc(sp.simplify)
+        diff = (model.C_printed - model.C_christoffel).applyfunc(
+            _simplifier(model, "arm.C_printed"))
         same = all(e == 0 for e in diff)
         if same:
             checks.append(ModelCheck("printed C equals the Christoffel C of M", "(3)",
@@ -166,7 +207,8 @@ def model_checks(model: ArmModel, q_ranges) -> list[ModelCheck]:
         checks.append(_planar_consistency(model))
 
     if model.Jhat_printed is not None:
-        diff = (model.Jhat_printed - model.Jhat_derived).applyfunc(sp.simplify)
+        diff = (model.Jhat_printed - model.Jhat_derived).applyfunc(
+            _simplifier(model, "estimate.jacobian_printed"))
         same = all(e == 0 for e in diff)
         if same:
             checks.append(ModelCheck("printed Ĵ equals ∂x̂/∂q", "(5)", "Ĵ(q)", CheckStatus.PASS,
@@ -195,9 +237,10 @@ def _planar_consistency(model: ArmModel) -> ModelCheck:
         return ModelCheck(name, "(3)", subject, CheckStatus.PASS,
                           "one set of link parameters (m_i, m_i c_i, I_i + m_i c_i²) "
                           "reproduces both M(q) and g(q)", id="planar_consistency")
-    parts = "; ".join(f"g_{i + 1}: printed {model.g[i]}, implied by M {pred}"
-                      for i, pred in fit["determined_g"].items()
-                      if sp.simplify(model.g[i] - pred) != 0)
+    with _user_formulas(model, "arm.g"):
+        parts = "; ".join(f"g_{i + 1}: printed {model.g[i]}, implied by M {pred}"
+                          for i, pred in fit["determined_g"].items()
+                          if sp.simplify(model.g[i] - pred) != 0)
     return ModelCheck(name, "(3)", subject, CheckStatus.FAIL,
                       "M(q) fits planar link parameters, but no parameters fit M(q) and g(q) "
                       f"together (residual {fit['residual_joint']:.3g})"

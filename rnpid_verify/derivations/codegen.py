@@ -158,20 +158,21 @@ def _lambdify(symbols: Sequence[sp.Symbol], exprs: list[sp.Expr], namespace: dic
     return sp.lambdify(list(symbols), exprs, modules=[namespace], printer=printer, cse=True)
 
 
-def to_numpy(symbols: Sequence[sp.Symbol], exprs) -> Callable[..., np.ndarray]:
+def to_numpy(symbols: Sequence[sp.Symbol], exprs, dtype=float) -> Callable[..., np.ndarray]:
     """Vectorised float evaluation; arguments broadcast as in NumPy.
 
     Returns an array of shape ``shape + broadcast(args).shape`` (a matrix expression gives
-    a leading matrix shape).
+    a leading matrix shape). With ``dtype=complex`` the arithmetic is complex, so that
+    ``sqrt(-1)`` is ``1j`` rather than NaN (to say why a formula is not real).
     """
     flat, shape = _flat(exprs)
     fn = _lambdify(symbols, flat, _NUMPY_NS)
 
     def evaluate(*args):
-        args = [np.asarray(a, dtype=float) for a in args]
+        args = [np.asarray(a, dtype=dtype) for a in args]
         bshape = np.broadcast_shapes(*(a.shape for a in args)) if args else ()
-        vals = [np.broadcast_to(np.asarray(v, dtype=float), bshape) for v in fn(*args)]
-        out = np.stack(vals) if vals else np.zeros((0,) + bshape)
+        vals = [np.broadcast_to(np.asarray(v, dtype=dtype), bshape) for v in fn(*args)]
+        out = np.stack(vals) if vals else np.zeros((0,) + bshape, dtype=dtype)
         return out.reshape((shape or ()) + bshape)
 
     return evaluate

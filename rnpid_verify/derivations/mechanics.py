@@ -8,7 +8,7 @@ points along (sin θ, cos θ), with the standard one along (cos θ, sin θ).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import sympy as sp
 
@@ -93,15 +93,17 @@ def planar_dynamics(lengths, masses, com, inertias, gravity, q, angles, conventi
     return M, g
 
 
-def christoffel_C(M: sp.Matrix, q: Sequence[sp.Symbol], qd: Sequence[sp.Symbol]) -> sp.Matrix:
+def christoffel_C(M: sp.Matrix, q: Sequence[sp.Symbol], qd: Sequence[sp.Symbol],
+                  simplify: Callable[[sp.Expr], sp.Expr] = sp.simplify) -> sp.Matrix:
     """C(q, q̇) from the Christoffel symbols of the first kind of M:
     C_kj = Σ_i ½ (∂M_kj/∂q_i + ∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇_i.
-    With this C, Ṁ − 2C is skew-symmetric, property (7)."""
+    With this C, Ṁ − 2C is skew-symmetric, property (7). ``simplify`` is applied to each
+    entry (a time-limited one for user formulas)."""
     n = len(q)
     C = sp.zeros(n, n)
     for k in range(n):
         for j in range(n):
-            C[k, j] = sp.simplify(sum(
+            C[k, j] = simplify(sum(
                 sp.Rational(1, 2) * (sp.diff(M[k, j], q[i]) + sp.diff(M[k, i], q[j])
                                      - sp.diff(M[i, j], q[k])) * qd[i]
                 for i in range(n)))

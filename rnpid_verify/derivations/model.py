@@ -15,9 +15,19 @@ import numpy as np
 import sympy as sp
 
 from ..config import Config
-from ..errors import ModelError
+from ..errors import ConfigError, ModelError
 from ..expressions import parse_expression
 from .codegen import casadi_function, to_numpy
+from .deadline import simplification_deadline
+from .formula_checks import (
+    SamplePoints,
+    entry_keys,
+    require_differentiable_terms,
+    require_nonzero_denominators,
+    require_positive_definite,
+    require_real_finite,
+    require_symmetric,
+)
 from .mechanics import (
     christoffel_C,
     forward_kinematics,
@@ -161,34 +171,113 @@ def _formula_matrix(rows, symbols, path: str) -> sp.Matrix:
                        for j, t in enumerate(row)] for i, row in enumerate(rows)])
 
 
+def _checked_formulas(exprs: sp.Matrix, keys: list[str], symbols, points) -> np.ndarray:
+    """The values of user formulas at the sample points, after refusing a formula that
+    divides by zero or is not a finite real number at one of them."""
+    for key, expr in zip(keys, exprs):
+        require_nonzero_denominators(expr, symbols, points, key)
+    return require_real_finite(exprs, symbols, points, keys)
+
+
+def _printed_dynamics(arm, q, samples: SamplePoints) -> tuple[sp.Matrix, sp.Matrix]:
+    """M(q) and g(q) from the formulas of a ``matrices`` arm, refused unless M is symmetric
+    and positive definite and both are finite and real on the workspace box."""
+    names_q = {str(s): s for s in q}
+    n = len(q)
+    M = _formula_matrix(arm.M, names_q, "arm.M")
+    g = sp.Matrix([parse_expression(t, names_q, f"arm.g.{i}") for i, t in enumerate(arm.g)])
+    if any(e.free_symbols - set(q) for e in M) or any(e.free_symbols - set(q) for e in g):
+        raise ModelError("arm.M and arm.g may depend on q only")
+    M_values = _checked_formulas(M, entry_keys("arm.M", n, n), q, samples.q)
+    _checked_formulas(g, entry_keys("arm.g", n, 1, vector=True), q, samples.q)
+    M = require_symmetric(M, M_values, samples.q, "arm.M")
+    require_positive_definite(M_values, samples.q, "arm.M",
+                              "the inertia matrix of an arm is positive definite everywhere")
+    return M, g
+
+
+def _require_usable_planar_model(arm, M: sp.Matrix, g: sp.Matrix, q,
+                                 samples: SamplePoints) -> None:
+    """Refuse link parameters whose M(q) is singular (a last link with neither a
+    centre-of-mass offset nor an inertia) or whose M or g overflows double precision."""
+    n = len(q)
+    if arm.com[-1] == 0 and arm.inertias[-1] == 0:
+        # Joint n moves link n alone: without inertia about the joint, M's last column is 0.
+        raise ConfigError("the last link has arm.com = 0 and arm.inertias = 0, so nothing "
+                          "resists the acceleration of its joint and M(q) is singular; give "
+                          "it a positive inertia or centre-of-mass distance",
+                          f"arm.inertias.{n - 1}")
+    what = "M(q) from arm.masses, arm.com, arm.inertias and kinematics.lengths"
+    values = require_real_finite(M, q, samples.q, ["arm"] * n * n, what)
+    require_real_finite(g, q, samples.q, ["arm"] * n,
+                        "g(q) from arm.masses, arm.com, arm.gravity and kinematics.lengths")
+    require_positive_definite(values, samples.q, "arm",
+                              "check arm.masses, arm.com and arm.inertias")
+
+
+def _simplify_formulas_of_M(expr: sp.Expr) -> sp.Expr:
+    """``sp.simplify`` under the time limit, for expressions built from arm.M."""
+    with simplification_deadline("arm.M"):
+        return sp.simplify(expr)
+
+
+def _christoffel_of_formulas(M: sp.Matrix, q, qd) -> sp.Matrix:
+    """The Christoffel C of a user's M, each entry simplified under the time limit, refused
+    when M is not differentiable or SymPy fails on it (the failure is the formula's: name
+    its key)."""
+    try:
+        C = christoffel_C(M, q, qd, simplify=_simplify_formulas_of_M)
+    except ConfigError:
+        raise
+    except (ArithmeticError, ValueError, RecursionError) as exc:
+        raise ConfigError(f"SymPy could not derive the Coriolis matrix from M(q) "
+                          f"({type(exc).__name__}: {exc})", "arm.M") from exc
+    require_differentiable_terms(C, "arm.M")
+    return C
+
+
 def build_model(config: Config) -> ArmModel:
-    """Derive the model of a configuration: kinematics, Ĵ, M, g, and C by Christoffel."""
+    """Derive the model of a configuration: kinematics, Ĵ, M, g, and C by Christoffel.
+
+    User formulas are checked first, before any symbolic work on them: at the centre and
+    the corners of the workspace box they must be finite and real, M symmetric and positive
+    definite (:mod:`.formula_checks`); their simplification runs under the time limit of
+    :mod:`.deadline`. Each refusal is a :class:`~rnpid_verify.errors.ConfigError` naming
+    the config key.
+    """
     n = config.n
     q, qd = joint_symbols(n)
     kin, est, arm = config.kinematics, config.estimate, config.arm
+    samples = SamplePoints.of_box(config.workspace.q_lower, config.workspace.q_upper)
+    names_q = {str(s): s for s in q}
+    names_qqd = names_q | {str(s): s for s in qd}
     lengths = [exact(v) for v in kin.lengths]
+    C_printed = Jhat_printed = None
+    if arm.C_printed is not None:
+        C_printed = _formula_matrix(arm.C_printed, names_qqd, "arm.C_printed")
+        _checked_formulas(C_printed, entry_keys("arm.C_printed", n, n), list(q) + list(qd),
+                          samples.q_qd)
+    if est.jacobian_printed is not None:
+        Jhat_printed = _formula_matrix(est.jacobian_printed, names_q, "estimate.jacobian_printed")
+        _checked_formulas(Jhat_printed, entry_keys("estimate.jacobian_printed", n, n), q,
+                          samples.q)
+    if arm.model == "planar":
+        M, g = planar_dynamics(lengths, [exact(v) for v in arm.masses],
+                               [exact(v) for v in arm.com], [exact(v) for v in arm.inertias],
+                               [exact(v) for v in arm.gravity], q, kin.angles, kin.convention)
+        _require_usable_planar_model(arm, M, g, q, samples)
+        C_ch = christoffel_C(M, q, qd)
+    else:
+        M, g = _printed_dynamics(arm, q, samples)
+        C_ch = _christoffel_of_formulas(M, q, qd)
+        require_real_finite(C_ch, list(q) + list(qd), samples.q_qd, ["arm.M"] * n * n,
+                            "the Coriolis matrix C(q, q̇) from the derivatives of M(q)")
     x = forward_kinematics(lengths, q, kin.angles, kin.convention)
     J = jacobian(x, q)
     offset = exact(est.orientation_offset_deg) * sp.pi / 180
     x_hat = forward_kinematics([exact(v) for v in est.lengths], q, kin.angles, kin.convention,
                                frame_rotation=offset)
     Jhat = jacobian(x_hat, q).applyfunc(sp.simplify)
-    names_q = {str(s): s for s in q}
-    names_qqd = names_q | {str(s): s for s in qd}
-    if arm.model == "planar":
-        M, g = planar_dynamics(lengths, [exact(v) for v in arm.masses],
-                               [exact(v) for v in arm.com], [exact(v) for v in arm.inertias],
-                               [exact(v) for v in arm.gravity], q, kin.angles, kin.convention)
-    else:
-        M = _formula_matrix(arm.M, names_q, "arm.M")
-        g = sp.Matrix([parse_expression(t, names_q, f"arm.g.{i}") for i, t in enumerate(arm.g)])
-        if any(e.free_symbols - set(q) for e in M) or any(e.free_symbols - set(q) for e in g):
-            raise ModelError("arm.M and arm.g may depend on q only")
-    C_ch = christoffel_C(M, q, qd)
-    C_printed = (_formula_matrix(arm.C_printed, names_qqd, "arm.C_printed")
-                 if arm.C_printed is not None else None)
-    Jhat_printed = (_formula_matrix(est.jacobian_printed, names_q, "estimate.jacobian_printed")
-                    if est.jacobian_printed is not None else None)
     C = C_printed if arm.C_source == "printed" else C_ch
     used = Jhat_printed if est.jacobian_source == "printed" else Jhat
     return ArmModel(n=n, q=q, qd=qd, M=M, C=C, g=g, x=x, J=J, x_hat=x_hat, Jhat=used,

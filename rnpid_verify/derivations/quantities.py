@@ -9,10 +9,12 @@ mean-value enclosures near q_e rely on.
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 
 import sympy as sp
 
+from .deadline import simplification_deadline
 from .model import ArmModel
 
 __all__ = ["Quantities", "bound_quantities", "inverse", "equilibrium_symbols", "symmetric_part"]
@@ -59,10 +61,17 @@ class Quantities:
 
 
 def bound_quantities(model: ArmModel) -> Quantities:
+    """The quantities of :class:`Quantities` for ``model``; a printed Ĵ is inverted under the
+    time limit of :mod:`.deadline` (raising ``ConfigError`` for
+    ``estimate.jacobian_printed`` past it)."""
     q, n = model.q, model.n
     qe = equilibrium_symbols(n)
     to_e = dict(zip(q, qe))
-    Jhat_inv = inverse(model.Jhat)
+    printed = model.Jhat_printed is not None and model.Jhat is model.Jhat_printed
+    with (simplification_deadline("estimate.jacobian_printed") if printed
+          else contextlib.nullcontext()):
+        Jhat_inv = inverse(model.Jhat)
+        det_Jhat = sp.simplify(model.Jhat.det())
     Jhat_invT = Jhat_inv.T
     Jhat_invT_e = Jhat_invT.subs(to_e, simultaneous=True)
     g_e = model.g.subs(to_e, simultaneous=True)
@@ -83,5 +92,5 @@ def bound_quantities(model: ArmModel) -> Quantities:
         upsilon=Jhat_invT * model.g - Jhat_invT_e * g_e,
         x_error=model.x - model.x.subs(to_e, simultaneous=True),
         det_J=sp.simplify(model.J.det()),
-        det_Jhat=sp.simplify(model.Jhat.det()),
+        det_Jhat=det_Jhat,
     )
