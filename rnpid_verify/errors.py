@@ -19,3 +19,8 @@ class ExpressionError(ConfigError):
 
 class ModelError(RnpidError):
     """A model cannot be built from a configuration that passed validation."""
+
+
+class SchedulerUnreachable(RnpidError):
+    """A Dask scheduler address is malformed, or the scheduler there did not answer in time;
+    the message is one line naming the address."""

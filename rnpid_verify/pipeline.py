@@ -169,10 +169,18 @@ def _maps(context, stages: Stages, progress: Progress) -> list:
     return maps
 
 
+# Seconds a Dask scheduler may take to answer when a sweep connects to it.
+SCHEDULER_TIMEOUT = 30.0
+
+
 def _executor(stages: Stages):
+    """The sweep executor: the Dask cluster at ``stages.scheduler`` (falling back to this
+    machine, with a logged warning, when it has no workers) or this machine's cores."""
     from .scaleout import Executor
 
-    return Executor.from_address(stages.scheduler) if stages.scheduler else Executor.local()
+    if stages.scheduler:
+        return Executor.from_address(stages.scheduler, timeout=SCHEDULER_TIMEOUT)
+    return Executor.local()
 
 
 def _campaign(config: Config, stages: Stages, progress: Progress):

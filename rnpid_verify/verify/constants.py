@@ -26,6 +26,7 @@ from ..config import Config
 from ..derivations.model import ArmModel, exact
 from ..derivations.quantities import Quantities, symmetric_part
 from ..derivations.shaping import ShapingFunction
+from ..scaleout import init_worker_process
 from .boxes import Box, Region
 from .branch_and_bound import InfResult, SupResult, inf_lambda_min, sup_lambda_max, sup_ratio
 from .enclosure import RatioFunction, SymmetricMatrixFunction, norm_embedding
@@ -334,7 +335,11 @@ class ConstantsEngine:
     def all(self, progress: Progress | None = None, workers: int | None = None
             ) -> dict[str, ConstantBound]:
         """Every constant. With ``workers`` > 1 the independent suprema run in forked
-        processes (each inherits the compiled functions); η is composed afterwards."""
+        processes (each inherits the compiled functions); η is composed afterwards.
+
+        The children ignore SIGINT and exit when this process dies
+        (:func:`~rnpid_verify.scaleout.init_worker_process`); Ctrl-C here terminates them
+        (leaving the pool's ``with`` block)."""
         names = self.names()
         independent = [n for n in names if n not in ("eta", "p")] + (
             ["p_derived"] if self.config.estimate.p != "derive" else ["p"])
@@ -343,15 +348,18 @@ class ConstantsEngine:
             global _FORKED_ENGINE
             _FORKED_ENGINE = self
             ctx = multiprocessing.get_context("fork")
-            with ctx.Pool(workers) as pool:
-                for k, (name, bound, extra) in enumerate(
-                        pool.imap_unordered(_compute_in_child, independent)):
-                    self.cache[name] = bound
-                    if extra is not None:
-                        self.g_hat_per_joint = extra
-                    if progress:
-                        progress(f"{name} ({k + 1}/{len(names)})")
-            _FORKED_ENGINE = None
+            try:
+                with ctx.Pool(workers, initializer=init_worker_process,
+                              initargs=(os.getpid(),)) as pool:
+                    for k, (name, bound, extra) in enumerate(
+                            pool.imap_unordered(_compute_in_child, independent)):
+                        self.cache[name] = bound
+                        if extra is not None:
+                            self.g_hat_per_joint = extra
+                        if progress:
+                            progress(f"{name} ({k + 1}/{len(names)})")
+            finally:
+                _FORKED_ENGINE = None
         for k, name in enumerate(names):
             if name not in self.cache and progress:
                 progress(f"{name} ({k + 1}/{len(names)})")
