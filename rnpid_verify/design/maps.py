@@ -87,11 +87,12 @@ from .axes import (
     label,
     map_ids,
 )
-from .map_result import MapResult
+from .export import CSV_CHUNK_POINTS
+from .map_result import MapResult, StatusCode
 from .refine33 import Affine33, Shape33, ball_rows, exact_matrix, rayleigh, spread_picks
 
 __all__ = ["MapContext", "BBAnswer", "feasibility_map", "default_map_specs", "default_maps",
-           "map_ranges", "DEFAULT_EXACT_BUDGET"]
+           "map_ranges", "map_memory_bytes", "DEFAULT_EXACT_BUDGET", "DEFAULT_TILE_POINTS"]
 
 Progress = Callable[[float, str], None]
 
@@ -101,7 +102,10 @@ DEFAULT_EXACT_BUDGET = 2
 # Cap on the points of a full-matrix map decided one by one by the certificate's
 # condition_34 (about a millisecond each).
 _FULL_34_BUDGET = 5000
-_STATUS_DTYPE = "<U12"
+# Grid points evaluated at once. The interval arithmetic of a tile takes 0.5-0.8 kB a point
+# in temporaries (measured, see map_memory_bytes), so a tile stays near 50 MB; at this size
+# NumPy's per-call overhead is still negligible (and 16 k to 256 k points run as fast).
+DEFAULT_TILE_POINTS = 65_536
 _DAMPING, _R34 = "34_damping", "34"
 
 
@@ -374,18 +378,16 @@ class MapContext:
 
 
 # --- the evaluation of a map ----------------------------------------------------------------
-def _status_array(holds: np.ndarray, fails: np.ndarray) -> np.ndarray:
-    out = np.full(holds.shape, Status.INCONCLUSIVE.value, dtype=_STATUS_DTYPE)
+def _status_codes(holds: np.ndarray, fails: np.ndarray) -> np.ndarray:
+    out = np.full(np.shape(holds), StatusCode.INCONCLUSIVE, dtype=np.int8)
     both = holds & fails  # cannot happen when the bounds are sound; stay silent if it does
-    out[fails & ~both] = Status.FAILS.value
-    out[holds & ~both] = Status.HOLDS.value
+    out[fails & ~both] = StatusCode.FAILS
+    out[holds & ~both] = StatusCode.HOLDS
     return out
 
 
-def _broadcast_result(res: ConditionResult, shape) -> tuple[np.ndarray, np.ndarray]:
-    st = np.full(shape, res.status.value, dtype=_STATUS_DTYPE)
-    m = np.full(shape, np.nan if res.margin is None else float(res.margin))
-    return st, m
+def _code(status: Status) -> StatusCode:
+    return StatusCode[status.name]
 
 
 def _at(x, shape, idx) -> float:
@@ -400,78 +402,147 @@ def _const(c: ConstantBound, side: str) -> Interval:
     return Interval(np.nan if v is None or not math.isfinite(v) else float(v))
 
 
-@dataclass
+@dataclass(frozen=True)
+class _Tile:
+    """A block of the grid evaluated at once: ``index`` (slices) locates it in the map's
+    arrays; ``values`` holds each parameter over it (swept ones as axis values shaped to
+    broadcast, the others as the configuration's value, p as None when it is not swept)."""
+
+    index: tuple[slice, ...]
+    shape: tuple[int, ...]
+    values: dict
+
+    def full(self, name: str) -> np.ndarray:
+        return np.broadcast_to(np.asarray(self.values[name], dtype=float), self.shape)
+
+
+@dataclass(frozen=True)
 class _Grid:
-    shape: tuple
-    values: dict            # param -> float array of the grid shape (swept) or float
+    """The grid of a map: ``axes`` holds each swept parameter's array axis and values (x is
+    the last axis), ``fixed`` every other parameter's value."""
+
+    shape: tuple[int, ...]
+    axes: dict
+    fixed: dict
     swept: tuple[str, ...]
+
+    def tile(self, index: tuple[slice, ...]) -> _Tile:
+        shape = tuple(len(range(*s.indices(n))) for s, n in zip(index, self.shape))
+        values = dict(self.fixed)
+        for name, (dim, v) in self.axes.items():
+            part = v[index[dim]]
+            values[name] = part[:, None] if (dim == 0 and len(shape) == 2) else part
+        return _Tile(index, shape, values)
+
+    def point(self, idx: tuple[int, ...]) -> _Tile:
+        """The one-point tile at ``idx`` (its values are those of the point in every tile)."""
+        return self.tile(tuple(slice(int(i), int(i) + 1) for i in idx))
+
+    def tiles(self, points: int) -> list[_Tile]:
+        """Blocks of whole grid rows (of points for a slice) of at most ``points`` points
+        (at least one row)."""
+        per_row = self.shape[1] if len(self.shape) == 2 else 1
+        step = max(1, int(points) // per_row)
+        rest = (slice(None),) * (len(self.shape) - 1)
+        return [self.tile((slice(s, s + step),) + rest) for s in range(0, self.shape[0], step)]
 
 
 class _Evaluation:
+    """One map: the per-point conditions evaluated tile by tile into compact arrays.
+
+    What needs the whole grid is done around the tiles, never inside one: the per-value
+    branch and bound (μ̄ per ε, φ of (33)) before them, the refinement of (33) within
+    ``exact_budget`` between passes over them (undecided points gathered from every tile,
+    so the values of t chosen do not depend on the tiling), and the exact points of (33)
+    and (34) in grid order with one budget per map. Every per-point formula is elementwise,
+    so a point's result does not depend on the tile it is evaluated in."""
+
     def __init__(self, ctx: MapContext, spec: MapSpec, executor: Executor, exact_budget: int,
-                 progress: Progress | None):
+                 tile_points: int, progress: Progress | None):
         self.ctx, self.spec, self.executor = ctx, spec, executor
         self.budget = int(exact_budget)
+        self.tile_points = int(tile_points)
         self.say = progress or (lambda f, m: None)
         self.cfg = ctx.config
         self.basis = ctx.basis
         self.notes: list[str] = []
         self.grid = self._grid()
+        self.tiles = self.grid.tiles(self.tile_points)
         self.ids = map_ids(self.cfg, self.grid.swept)
-        self.statuses: dict[str, np.ndarray] = {}
+        # the map's arrays, allocated when a row is first set
+        self.codes: dict[str, np.ndarray] = {}
         self.margins: dict[str, np.ndarray] = {}
         self.scales: dict[str, np.ndarray] = {}
+        self.p_star: np.ndarray | None = None
+        self.memo: dict = {}
+        self.mu_by_eps = None
+        self.full34 = dict(left=_FULL_34_BUDGET, done=0, undecided=0)
 
     # -- the grid ------------------------------------------------------------------------
     def _grid(self) -> _Grid:
         spec, b = self.spec, self.basis
-        xs = spec.x.values
         if spec.y is None:
-            shape = (len(xs),)
-            arrays = {spec.x.param: xs.copy()}
+            shape = (len(spec.x.values),)
+            axes = {spec.x.param: (0, spec.x.values)}
         else:
-            X, Y = np.meshgrid(xs, spec.y.values)
-            shape = X.shape
-            arrays = {spec.x.param: X, spec.y.param: Y}
-        values: dict = {}
+            shape = (len(spec.y.values), len(spec.x.values))
+            axes = {spec.x.param: (1, spec.x.values), spec.y.param: (0, spec.y.values)}
+        fixed: dict = {}
         for name in UNITS:
-            if name in arrays:
-                values[name] = arrays[name]
-            elif name == "p":
-                values[name] = None
-            else:
-                values[name] = b.design(name)
-        swept = tuple(arrays)
+            if name in axes:
+                continue
+            fixed[name] = None if name == "p" else b.design(name)
+        swept = tuple(axes)
         if "eps_I" in swept and not math.isfinite(b.v0["eps_I"]):
             self.notes.append("ε_I is infinite in the configuration: the map sweeps a common "
                               "finite ε_I on every axis.")
-        return _Grid(shape, values, swept)
-
-    def full(self, name) -> np.ndarray:
-        v = self.grid.values[name]
-        return np.broadcast_to(np.asarray(v, dtype=float), self.grid.shape)
+        return _Grid(shape, axes, fixed, swept)
 
     def varies(self, row: str) -> bool:
         return bool(depends(row) & set(self.grid.swept))
 
-    def set(self, row, holds, fails, margin, scale=None) -> None:
-        shape = self.grid.shape
-        holds = np.broadcast_to(np.asarray(holds, bool), shape)
-        fails = np.broadcast_to(np.asarray(fails, bool), shape)
-        self.statuses[row] = _status_array(holds, fails)
-        self.margins[row] = np.array(np.broadcast_to(np.asarray(margin, float), shape))
-        if scale is not None:
-            self.scales[row] = np.broadcast_to(np.asarray(scale, float), shape)
+    def _arrays(self, row: str) -> tuple[np.ndarray, np.ndarray]:
+        if row not in self.codes:
+            self.codes[row] = np.full(self.grid.shape, StatusCode.INCONCLUSIVE, np.int8)
+            self.margins[row] = np.full(self.grid.shape, np.nan)
+        return self.codes[row], self.margins[row]
 
-    def reuse(self, row: str) -> bool:
+    def store(self, tile: _Tile, row: str, codes, margin, scale=None) -> None:
+        """A row's status codes, margins and (for the binding row) scale on a tile."""
+        st, m = self._arrays(row)
+        st[tile.index] = np.broadcast_to(codes, tile.shape)
+        m[tile.index] = np.broadcast_to(np.asarray(margin, float), tile.shape)
+        if scale is not None:
+            if row not in self.scales:
+                self.scales[row] = np.full(self.grid.shape, np.nan)
+            self.scales[row][tile.index] = np.broadcast_to(np.asarray(scale, float),
+                                                           tile.shape)
+
+    def set(self, tile: _Tile, row, holds, fails, margin, scale=None) -> None:
+        holds = np.broadcast_to(np.asarray(holds, bool), tile.shape)
+        fails = np.broadcast_to(np.asarray(fails, bool), tile.shape)
+        self.store(tile, row, _status_codes(holds, fails), margin, scale)
+
+    def fill(self, tile: _Tile, row: str, res: ConditionResult) -> None:
+        """A result that does not vary over the map, on a tile."""
+        self.store(tile, row, _code(res.status), np.nan if res.margin is None
+                   else float(res.margin))
+
+    def reuse(self, tile: _Tile, row: str) -> bool:
         """A condition that the map does not vary: the certificate's own result."""
         if self.varies(row):
             return False
         res = self.ctx.condition(row)
         if res is None:
             return False
-        self.statuses[row], self.margins[row] = _broadcast_result(res, self.grid.shape)
+        self.fill(tile, row, res)
         return True
+
+    def once(self, key: str, compute: Callable):
+        """A value that does not vary over the map, computed once (on the first tile)."""
+        if key not in self.memo:
+            self.memo[key] = compute()
+        return self.memo[key]
 
     # -- run ---------------------------------------------------------------------------------
     def run(self) -> MapResult:
@@ -481,36 +552,47 @@ class _Evaluation:
             return self._run()
 
     def _run(self) -> MapResult:
-        shape = self.grid.shape
-        a_st = self.ctx.assumption_status()
-        self.statuses[ASSUMPTION] = np.full(shape, a_st.value, dtype=_STATUS_DTYPE)
-        self.margins[ASSUMPTION] = np.full(shape, np.nan)
-        p_max = None
-        if not self.ctx.ready:
+        ready = self.ctx.ready
+        p_free = "p" not in self.grid.swept
+        if not ready:
             self.notes.append("the workspace constants were not computed (Ĵ or J is not "
                               "proved nonsingular on Ω, or q_e is not isolated): every "
                               "condition is INCONCLUSIVE.")
+        else:
+            self.say(0.02, "constants per value")
+            self._per_value_constants()
+            self._prepare_33()
+        if p_free:  # p* of (34) per point, then p_max where (33) holds
+            self.p_star = np.full(self.grid.shape, np.nan)
+        for k, tile in enumerate(self.tiles):
+            self.say(0.3 + 0.2 * k / len(self.tiles),
+                     "(28)/(48), (52)/(53), (32), (34), (33)" if len(self.tiles) == 1 else
+                     f"grid rows {tile.index[0].start + 1}-"
+                     f"{tile.index[0].start + tile.shape[0]} of {self.grid.shape[0]}")
+            self._evaluate(tile)
+        if ready:
+            self._note_34_full()
+            self.say(0.5, "(33)")
+            self._finish_33()
+        self.say(0.95, "binding conditions")
+        return self._result()
+
+    def _evaluate(self, tile: _Tile) -> None:
+        """Every row on one tile (and p* of (34), for p_max)."""
+        self.store(tile, ASSUMPTION, _code(self.ctx.assumption_status()), np.nan)
+        if not self.ctx.ready:
             for row in self.ids:
                 if row != ASSUMPTION:
-                    self.set(row, False, False, np.nan)
-            if "p" not in self.grid.swept:
-                p_max = np.full(shape, np.nan)
-        else:
-            self.say(0.02, "integral action (28)/(48), actuator margin (52)/(53)")
-            self._integral_conditions()
-            self._condition_22()
-            self._condition_32()
-            self.say(0.1, "constants per value")
-            cst = self._constants()
-            self.say(0.3, "(34)")
-            p_star = self._condition_34(cst)
-            self.say(0.4, "(33)")
-            self._condition_33(cst)
-            if "p" not in self.grid.swept:
-                ok33 = self.statuses["33"] == Status.HOLDS.value
-                p_max = np.where(ok33 & np.isfinite(p_star) & (p_star > 0), p_star, np.nan)
-        self.say(0.95, "binding conditions")
-        return self._result(p_max)
+                    self.set(tile, row, False, False, np.nan)
+            return
+        self._integral_conditions(tile)
+        self._condition_22(tile)
+        self._condition_32(tile)
+        cst = self._constants(tile)
+        p_star = self._condition_34(tile, cst)
+        if self.p_star is not None:
+            self.p_star[tile.index] = p_star
+        self._condition_33(tile, cst)
 
     # -- (28)/(48), (52)/(53) -----------------------------------------------------------------
     def _integral_vectors(self):
@@ -536,21 +618,21 @@ class _Evaluation:
         ctx.cache["integral"] = out
         return out
 
-    def _integral_conditions(self) -> None:
+    def _integral_conditions(self, tile: _Tile) -> None:
         cfg, n = self.cfg, self.cfg.n
         rows = [r for r in self.ids if r in ("28", "48_49", "48_50", "52", "53")]
-        todo = [r for r in rows if not self.reuse(r)]
+        todo = [r for r in rows if not self.reuse(tile, r)]
         if not todo:
             return
         levels, used, g_hat = self._integral_vectors()
-        kI, eI = Interval.config(self.full("K_I")), Interval.config(self.full("eps_I"))
+        kI, eI = Interval.config(tile.full("K_I")), Interval.config(tile.full("eps_I"))
         s_I = cfg.shaping("s_I")
         eps_hat = self.basis.v_hat["eps_I"]
         inf_eps = not math.isfinite(self.basis.v0["eps_I"]) and "eps_I" not in self.grid.swept
         for row in todo:
             if row in ("28", "48_49", "48_50"):
                 if inf_eps:
-                    self.set(row, True, False, np.nan)
+                    self.set(tile, row, True, False, np.nan)
                     continue
                 margins, bounds = [], []
                 for i in range(n):
@@ -562,15 +644,13 @@ class _Evaluation:
                 m_hi = np.min(np.stack([m.hi for m in margins]), axis=0)
                 bmax = np.max(np.stack(bounds), axis=0)
                 holds = m_lo > MARGIN_FLOOR * np.maximum(1.0, bmax)
-                self.set(row, holds, m_hi < 0, m_lo, scale=bmax)
+                self.set(tile, row, holds, m_hi < 0, m_lo, scale=bmax)
             else:
                 tau = cfg.vector(cfg.controller.tau_max)
                 delta = cfg.vector(cfg.verify.delta)
                 if inf_eps:
-                    res = actuator_margin(cfg, self.ctx.model, self.ctx.equilibrium.balls,
-                                          g_hat_sup=g_hat)
-                    self.statuses[row], self.margins[row] = _broadcast_result(
-                        res, self.grid.shape)
+                    self.fill(tile, row, self.once(f"actuator {row}", lambda: actuator_margin(
+                        cfg, self.ctx.model, self.ctx.equilibrium.balls, g_hat_sup=g_hat)))
                     continue
                 lo_parts, hi_parts = [], []
                 for i in range(n):
@@ -584,77 +664,96 @@ class _Evaluation:
                 m_lo = np.min(np.stack(lo_parts), axis=0)
                 m_hi = np.min(np.stack(hi_parts), axis=0)
                 holds = m_lo > MARGIN_FLOOR * float(np.max(tau))
-                self.set(row, holds, m_hi < 0, m_lo, scale=float(np.max(tau)))
+                self.set(tile, row, holds, m_hi < 0, m_lo, scale=float(np.max(tau)))
 
     # -- (22), (32) --------------------------------------------------------------------------
-    def _condition_22(self) -> None:
+    def _condition_22(self, tile: _Tile) -> None:
         if CHECK_22 not in self.ids:
             return
         cfg = self.cfg
         s = cfg.shaping("s")
         factor = SHAPE_M_FACTOR[s["shape"]]
-        r, mm = self.full("rho"), self.full("m")
+        r, mm = tile.full("rho"), tile.full("m")
         rho_hat, m_hat = self.basis.v_hat["rho"], self.basis.v_hat["m"]
         if "m" not in self.grid.swept and cfg.controller.s.m is not None:
-            m_hat, mm = s["m"] / max(s["m"]), np.full(self.grid.shape, max(s["m"]))
+            m_hat, mm = s["m"] / max(s["m"]), np.full(tile.shape, max(s["m"]))
         margins = [(factor * r * rho_hat[i] - mm * m_hat[i]) for i in range(cfg.n)]
         margin = np.min(np.stack(margins), axis=0)
         top = factor * r * rho_hat.max()
         ok = margin >= -1e-12 * top
-        self.set(CHECK_22, ok, ~ok, margin, scale=top)
+        self.set(tile, CHECK_22, ok, ~ok, margin, scale=top)
 
-    def _condition_32(self) -> None:
-        if "32" not in self.ids or self.reuse("32"):
+    def _condition_32(self, tile: _Tile) -> None:
+        if "32" not in self.ids or self.reuse(tile, "32"):
             return
         derived = self.ctx.p_derived()
-        p = self.full("p") if "p" in self.grid.swept else np.full(self.grid.shape,
-                                                                  float(self.cfg.estimate.p))
+        p = tile.full("p") if "p" in self.grid.swept else np.full(tile.shape,
+                                                                 float(self.cfg.estimate.p))
         up = np.nan if derived.upper is None else derived.upper
         lo = np.nan if derived.lower is None else derived.lower
-        self.set("32", t1.margin_32(p, up) >= 0, t1.margin_32(p, lo) < 0,
+        self.set(tile, "32", t1.margin_32(p, up) >= 0, t1.margin_32(p, lo) < 0,
                  t1.margin_32(p, up), scale=p)
 
     # -- per-point constants ------------------------------------------------------------------
-    def _constants(self) -> dict:
+    def _per_value_constants(self) -> None:
+        """The branch-and-bound constants of the map's distinct values, before the tiles: μ̄
+        per value of ε (the grid's values of ε are its axis values) and λ̄ of a
+        non-scalar K̂_v."""
         ctx, cfg, b = self.ctx, self.cfg, self.basis
         c = ctx.constants
-        shape = self.grid.shape
-        r, e = self.full("rho"), self.full("eps")
-        r0 = b.v0["rho"]
-        # μ̄ per ε (branch and bound per distinct value), times r0/r (s is linear in ρ)
         if "eps" in self.grid.swept:
-            uniq = np.unique(e)
+            uniq = np.unique(self.grid.axes["eps"][1])
             payloads = [(tuple(float(u * x) for x in b.v_hat["eps"]),) for u in uniq]
             base_eps = tuple(float(x) for x in cfg.shaping("s")["eps"])
             need = [p for p in payloads if p[0] != base_eps]
             got = dict(zip(need, ctx.run(self.executor, "mu_bar", need,
-                                         lambda f, m: self.say(0.1 + 0.15 * f, m))))
+                                         lambda f, m: self.say(0.02 + 0.2 * f, m))))
             res = [c["mu_bar"] if p[0] == base_eps else got[p] for p in payloads]
-            idx = np.searchsorted(uniq, e)
-            mu_u = np.array([np.nan if m.upper is None else m.upper for m in res])[idx]
-            mu_l = np.array([np.nan if m.lower is None else m.lower for m in res])[idx]
+            self.mu_by_eps = (uniq,
+                              np.array([np.nan if m.upper is None else m.upper for m in res]),
+                              np.array([np.nan if m.lower is None else m.lower for m in res]))
             self.notes.append(f"μ̄ by branch and bound for {len(uniq)} value(s) of ε "
                               f"({len(need)} new).")
+        if b.structure["K_v"] != "scalar":
+            (self.memo["lam_bar"],) = ctx.run(
+                self.executor, "lam_bar",
+                [(tuple(tuple(float(x) for x in row) for row in b.K_hat["K_v"]),)])
+
+    def _mu(self, tile: _Tile) -> tuple[Interval, Interval]:
+        """μ̄ (rigorous, attained) on a tile: the value of its ε, times r0/r (s is linear in
+        ρ)."""
+        c = self.ctx.constants
+        shape = tile.shape
+        r, e = tile.full("rho"), tile.full("eps")
+        if self.mu_by_eps is not None:
+            uniq, up, lo = self.mu_by_eps
+            idx = np.searchsorted(uniq, e)
+            mu_u, mu_l = up[idx], lo[idx]
         else:
             mu_u = np.full(shape, np.nan if c["mu_bar"].upper is None else c["mu_bar"].upper)
             mu_l = np.full(shape, np.nan if c["mu_bar"].lower is None else c["mu_bar"].lower)
-        rr = Interval(r0) / Interval(r) if "rho" in self.grid.swept else Interval(1.0)
-        mu_U, mu_L = Interval(mu_u) * rr, Interval(mu_l) * rr
+        rr = Interval(self.basis.v0["rho"]) / Interval(r) if "rho" in self.grid.swept \
+            else Interval(1.0)
+        return Interval(mu_u) * rr, Interval(mu_l) * rr
+
+    def _constants(self, tile: _Tile) -> dict:
+        c, cfg, b = self.ctx.constants, self.cfg, self.basis
+        r, e = tile.full("rho"), tile.full("eps")
+        mu_U, mu_L = self._mu(tile)
         # λ̄ = k_v·λ̄(K̂_v)
-        kv = self.full("K_v")
+        kv = tile.full("K_v")
         if b.structure["K_v"] == "scalar":
             lb = c["sup_lambda_max_Jhat_invT_Kv_Jhat_inv"]
             k0 = Interval.config(b.k0["K_v"])
             lam1_U = Interval((_const(lb, "upper") / k0).hi)
             lam1_L = Interval((_const(lb, "lower") / k0).lo)
         else:
-            (lb,) = ctx.run(self.executor, "lam_bar",
-                            [(tuple(tuple(float(x) for x in row) for row in b.K_hat["K_v"]),)])
+            lb = self.memo["lam_bar"]
             lam1_U, lam1_L = _const(lb, "upper"), _const(lb, "lower")
         lam_U, lam_L = lam1_U * Interval.config(kv), lam1_L * Interval.config(kv)
         # p and η = η₀ + η₁p (theorem1), with ρ̄ = r, ε̄ = e
         if "p" in self.grid.swept:
-            p_U = p_L = Interval(self.full("p"))
+            p_U = p_L = Interval(tile.full("p"))
         else:
             p_U, p_L = _const(c["p"], "upper"), _const(c["p"], "lower")
         sqrt_n = Interval.ball(arb(cfg.n).sqrt())
@@ -671,23 +770,23 @@ class _Evaluation:
                     eta_U=e0_U + e1_U * p_U, eta_L=e0_L + e1_L * p_L, e0_U=e0_U, e1_U=e1_U)
 
     # -- (34) -----------------------------------------------------------------------------------
-    def _gains(self, name: str, axes: int) -> list[Interval]:
+    def _gains(self, tile: _Tile, name: str, axes: int) -> list[Interval]:
         """Per-axis gain intervals k·K̂_ii (diagonal structure; with scalar K_p and K_v
         every axis is alike and one is computed)."""
         K_hat = self.basis.K_hat[name]
-        k = Interval.config(self.full(name))
+        k = Interval.config(tile.full(name))
         return [k * Interval.config(K_hat[i, i]) for i in range(axes)]
 
-    def _condition_34(self, cst) -> np.ndarray:
-        shape = self.grid.shape
-        need = [row for row in (_DAMPING, _R34) if not self.reuse(row)]
-        al = Interval.config(self.full("alpha"))
-        a = self.full("K_p")
+    def _condition_34(self, tile: _Tile, cst) -> np.ndarray:
+        shape = tile.shape
+        need = [row for row in (_DAMPING, _R34) if not self.reuse(tile, row)]
+        al = Interval.config(tile.full("alpha"))
+        a = tile.full("K_p")
         full = "full" in (self.basis.structure["K_p"], self.basis.structure["K_v"])
         if not full:
             alike = self.basis.structure["K_p"] == self.basis.structure["K_v"] == "scalar"
             axes = 1 if alike else self.cfg.n
-            kp, kv = self._gains("K_p", axes), self._gains("K_v", axes)
+            kp, kv = self._gains(tile, "K_p", axes), self._gains(tile, "K_v", axes)
             lamKp = Interval.maximum(kp)
         else:
             Kp_hat, Kv_hat = self.basis.K_hat["K_p"], self.basis.K_hat["K_v"]
@@ -695,7 +794,7 @@ class _Evaluation:
             kvl = Interval.config(float(lambda_min_lower(ball_rows(Kv_hat)))).lo
             kpu = Interval.config(float(lambda_max_upper(ball_rows(Kp_hat)))).hi
             kp = [Interval.config(a) * Interval(kpl)]
-            kv = [Interval.config(self.full("K_v")) * Interval(kvl)]
+            kv = [Interval.config(tile.full("K_v")) * Interval(kvl)]
             lamKp = Interval.config(a) * Interval(kpu)
         n_ax = len(kp)
 
@@ -718,15 +817,15 @@ class _Evaluation:
         kvmax = np.max(np.stack(np.broadcast_arrays(*[k.hi for k in kv])), axis=0)
         kpmax = lamKp.hi
         if full:
-            kd_fail, s_fail = self._necessary_34_full(cst, al, kd_fail, s_fail)
+            kd_fail, s_fail = self._necessary_34_full(tile, cst, al, kd_fail, s_fail)
         scale34 = 0.5 * (np.abs(kvmax) + np.abs((al * kpmax).hi)) + 0.5 * np.abs(c_U.hi)
         if _DAMPING in need:
-            self.set(_DAMPING, kd_lo > 0, kd_fail & ~(kd_lo > 0), kd_lo, scale=kvmax)
+            self.set(tile, _DAMPING, kd_lo > 0, kd_fail & ~(kd_lo > 0), kd_lo, scale=kvmax)
         if _R34 in need:
             holds = (lm_lo > 0) & (kd_lo > 0)
-            self.set(_R34, holds, (kd_fail | s_fail) & ~holds, lm_lo, scale=scale34)
+            self.set(tile, _R34, holds, (kd_fail | s_fail) & ~holds, lm_lo, scale=scale34)
             if full:
-                self._exact_34_full(cst)
+                self._exact_34_full(tile, cst)
         # largest certifiable p per axis (rigorous constants), where it exists
         mu, lam = cst["mu_U"], cst["lam_U"]
         roots = []
@@ -738,12 +837,12 @@ class _Evaluation:
         p_star = np.min(np.stack(np.broadcast_arrays(*roots)), axis=0)
         return np.broadcast_to(p_star, shape)
 
-    def _necessary_34_full(self, cst, al, kd_fail, s_fail):
+    def _necessary_34_full(self, tile: _Tile, cst, al, kd_fail, s_fail):
         """Full gains: (34) fails if a unit u (eigenvectors of K̂_p, K̂_v) gives a 2×2 form
         [[2(uᵀK_vu − αη), c], [c, 2α(uᵀK_pu − μ̄)]] that is not positive definite (then
         yᵀRy ≤ 0 for y = [xu; zu]); K_v − αηI > 0 fails if uᵀK_vu ≤ αη."""
         Kp_hat, Kv_hat = self.basis.K_hat["K_p"], self.basis.K_hat["K_v"]
-        a, b = Interval.config(self.full("K_p")), Interval.config(self.full("K_v"))
+        a, b = Interval.config(tile.full("K_p")), Interval.config(tile.full("K_v"))
         top = np.linalg.eigh(Kp_hat)[1][:, -1]
         lam_kp_lo = Interval.ball(rayleigh(Kp_hat.tolist(), top)).widen().lo  # ≤ λ_max(K̂_p)
         us = list(np.linalg.eigh(Kp_hat)[1].T) + list(np.linalg.eigh(Kv_hat)[1].T)
@@ -758,17 +857,20 @@ class _Evaluation:
             s_fail = s_fail | ((a * up - mu).hi <= 0) | ((Kd.lo > 0) & (S.hi <= 0))
         return kd_fail, s_fail
 
-    def _exact_34_full(self, cst) -> None:
-        """Undecided points of a full-gain map: the certificate's condition_34 per point."""
-        st = self.statuses[_R34]
-        und = np.argwhere(st == Status.INCONCLUSIVE.value)
-        if und.size == 0:
-            return
+    def _exact_34_full(self, tile: _Tile, cst) -> None:
+        """Undecided points of a full-gain map: the certificate's condition_34 per point, the
+        first :data:`_FULL_34_BUDGET` of the map in grid order."""
+        budget = self.full34
+        codes = {row: self.codes[row][tile.index] for row in (_DAMPING, _R34)
+                 if row in self.codes}
+        margins = {row: self.margins[row][tile.index] for row in codes}
+        und = np.argwhere(codes[_R34] == StatusCode.INCONCLUSIVE)
+        budget["undecided"] += len(und)
         c = self.ctx.constants
-        done = 0
-        for idx in und[:_FULL_34_BUDGET]:
+        for idx in und[:budget["left"]]:
+            budget["left"] -= 1
             idx = tuple(idx)
-            vals = {k: float(self.full(k)[idx]) for k in self.grid.swept}
+            vals = {k: float(tile.full(k)[idx]) for k in self.grid.swept}
             try:
                 cfg = config_at(self.cfg, **vals)
             except ConfigError:  # e.g. m beyond Definition 1's bound: (22) fails there
@@ -778,29 +880,45 @@ class _Evaluation:
                                          ("sup_lambda_max_Jhat_invT_Kv_Jhat_inv", "lam_U",
                                           "lam_L"), ("eta", "eta_U", "eta_L"),
                                          ("p", "p_U", "p_L")):
-                consts[name] = ConstantBound(_at(cst[side_u].hi, self.grid.shape, idx),
-                                             _at(cst[side_l].lo, self.grid.shape, idx), None,
+                consts[name] = ConstantBound(_at(cst[side_u].hi, tile.shape, idx),
+                                             _at(cst[side_l].lo, tile.shape, idx), None,
                                              "map", True)
             for r in condition_34(cfg, consts):
-                self.statuses[r.id][idx] = r.status.value
-                if r.margin is not None:
-                    self.margins[r.id][idx] = r.margin
-            done += 1
-        self.notes.append(f"(34) with full gain matrices: {done} points decided by the "
-                          f"certificate's condition_34 (Lemma A1 on R in ball arithmetic); "
-                          f"{max(0, len(und) - done)} left INCONCLUSIVE.")
+                if r.id in codes:
+                    codes[r.id][idx] = _code(r.status)
+                    if r.margin is not None:
+                        margins[r.id][idx] = r.margin
+            budget["done"] += 1
+
+    def _note_34_full(self) -> None:
+        b = self.full34
+        if b["undecided"]:
+            self.notes.append(f"(34) with full gain matrices: {b['done']} points decided by "
+                              f"the certificate's condition_34 (Lemma A1 on R in ball "
+                              f"arithmetic); {max(0, b['undecided'] - b['done'])} left "
+                              f"INCONCLUSIVE.")
 
     # -- (33) -----------------------------------------------------------------------------------
-    def _condition_33(self, cst) -> None:
-        if self.reuse("33"):
-            self.notes.append("(33) does not vary over this map: the certificate's result.")
-            return
+    def _prepare_33(self) -> None:
+        """How (33) is decided over this map, and what that needs from the whole grid."""
         cfg = self.cfg
         s = cfg.shaping("s")
-        if cfg.verify.T_s_set == "decoupled" and s["shape"] == "saturation":
-            self._affine_33(cst)
+        self.mode33 = "reuse" if (not self.varies("33") and self.ctx.condition("33")
+                                  is not None) else \
+            "affine" if (cfg.verify.T_s_set == "decoupled" and s["shape"] == "saturation") \
+            else "generic"
+        if self.mode33 == "affine":
+            self._prepare_affine_33()
+        elif self.mode33 == "generic":
+            self._prepare_generic_33()
+
+    def _condition_33(self, tile: _Tile, cst) -> None:
+        if self.mode33 == "reuse":
+            self.reuse(tile, "33")
+        elif self.mode33 == "affine":
+            self._affine_33(tile, cst["mu_U"], cst["mu_L"])
         else:
-            self._generic_33(cst)
+            self._generic_33(tile)
 
     def affine33(self) -> Affine33:
         ctx, b = self.ctx, self.basis
@@ -819,70 +937,107 @@ class _Evaluation:
         aff.run = lambda kind, payloads: ctx.run(self.executor, kind, payloads)
         return aff
 
-    def _affine_33(self, cst) -> None:
-        shape = self.grid.shape
-        aff = self.affine33()
-        kappa = float(kv_factor_33(self.cfg))
-        a, b, r = self.full("K_p"), self.full("K_v"), self.full("rho")
-        al = self.full("alpha")
+    def _t_33(self, tile: _Tile) -> tuple[Interval, Interval]:
+        """(κb, t = α²r/(κb)) on a tile (b the K_v scale)."""
+        al, r = tile.full("alpha"), tile.full("rho")
         beta = Interval.config(al).sq() * Interval.config(r)             # α²r
-        b_iv = Interval.config(b) * Interval.config(kappa)                # κb
-        t_iv = beta / b_iv
-        t = np.broadcast_to(t_iv.hi, shape)   # where φ is bounded below (φ non-increasing)
-        tpos = t[np.isfinite(t) & (t > 0)]
-        if tpos.size:
-            ts = np.geomspace(tpos.min(), tpos.max(), 12) if tpos.max() > tpos.min() else \
-                tpos[:1]
+        b_iv = Interval.config(tile.full("K_v")) * Interval.config(self.kappa)  # κb
+        return b_iv, beta / b_iv
+
+    def _scale_33(self, tile: _Tile, b_iv: Interval, mu_U: Interval) -> np.ndarray:
+        """The size of the terms of (33) on a tile: the reference of its margin floor."""
+        rr, a_iv = Interval.config(tile.full("rho")), Interval.config(tile.full("K_p"))
+        return (rr * (a_iv * float(np.max(np.abs(self.aff.P))) + b_iv * self.w_max
+                      + mu_U)).hi
+
+    def _prepare_affine_33(self) -> None:
+        """The witness pairs of (33) from the spread of t over the whole map (and, for
+        non-scalar K̂_p or ρ̂, from quantiles of the gains), before the tiles."""
+        aff = self.aff = self.affine33()
+        self.kappa = float(kv_factor_33(self.cfg))
+        positive, mu_hi = [], []
+        t_min, t_max = np.inf, -np.inf
+        for tile in self.tiles:
+            t = np.broadcast_to(self._t_33(tile)[1].hi, tile.shape)
+            tpos = t[np.isfinite(t) & (t > 0)]
+            if tpos.size:
+                t_min, t_max = min(t_min, float(tpos.min())), max(t_max, float(tpos.max()))
+            if not aff.scalar:
+                positive.append(tpos)
+                mu_hi.append(np.broadcast_to(self._mu(tile)[0].hi, tile.shape).ravel())
+        if math.isfinite(t_min):
+            ts = np.geomspace(t_min, t_max, 12) if t_max > t_min else np.array([t_min])
             combos = []
             if not aff.scalar:
-                for ai, bi in itertools.product(np.quantile(a, [0.1, 0.5, 0.9]),
-                                                np.quantile(b * kappa, [0.1, 0.5, 0.9])):
-                    combos.append((ai, bi, float(np.nanmedian(cst["mu_U"].hi)),
-                                   float(np.median(tpos))))
+                tpos = np.concatenate(positive)
+                mu_med = float(np.nanmedian(np.concatenate(mu_hi)))
+                whole = self.grid.tile((slice(None),) * len(self.grid.shape))
+                kp, kv = whole.full("K_p"), whole.full("K_v")
+                for ai, bi in itertools.product(np.quantile(kp, [0.1, 0.5, 0.9]),
+                                                np.quantile(kv * self.kappa, [0.1, 0.5, 0.9])):
+                    combos.append((ai, bi, mu_med, float(np.median(tpos))))
             aff.add_sample_witnesses(np.r_[0.0, ts], combos)
-        mu_U, mu_L = cst["mu_U"], cst["mu_L"]
-        rr = Interval.config(r)
-        a_iv = Interval.config(a)
-        Z, W, _ = aff.samples()
-        w_max = float(np.max(np.abs(W))) if W.size else 0.0
-        scale = (rr * (a_iv * float(np.max(np.abs(aff.P))) + b_iv * w_max + mu_U)).hi
+        _, W, _ = aff.samples()
+        self.w_max = float(np.max(np.abs(W))) if W.size else 0.0
+        self.runs_before = aff.runs
+        self.cheap33 = [0, 0]
+        self.undecided_t: list[np.ndarray] = []
 
-        def evaluate():
-            lo, up = aff.bounds(a_iv, b_iv, mu_U, mu_L, t_iv)
-            m_lo = np.array(np.broadcast_to((rr * Interval(lo)).lo, shape))
-            m_up = np.broadcast_to((rr * Interval(up)).hi, shape)
-            holds = np.array(m_lo > MARGIN_FLOOR * np.maximum(1.0, scale))
-            return m_lo, np.broadcast_to(holds, shape).copy(), np.array(m_up < 0)
+    def _affine_33(self, tile: _Tile, mu_U: Interval, mu_L: Interval) -> None:
+        """(33) on a tile with the values of φ known so far (:meth:`Affine33.bounds`); the t
+        of its undecided points are kept for the refinement."""
+        aff, shape = self.aff, tile.shape
+        b_iv, t_iv = self._t_33(tile)
+        rr, a_iv = Interval.config(tile.full("rho")), Interval.config(tile.full("K_p"))
+        scale = self._scale_33(tile, b_iv, mu_U)
+        lo, up = aff.bounds(a_iv, b_iv, mu_U, mu_L, t_iv)
+        m_lo = np.broadcast_to((rr * Interval(lo)).lo, shape)
+        m_up = np.broadcast_to((rr * Interval(up)).hi, shape)
+        holds = np.broadcast_to(m_lo > MARGIN_FLOOR * np.maximum(1.0, scale), shape)
+        fails = m_up < 0
+        self.set(tile, "33", holds, fails, m_lo, scale=scale)
+        und = ~holds & ~fails
+        t = np.broadcast_to(t_iv.hi, shape)
+        self.undecided_t.append(np.unique(t[und]))
+        self.cheap33[0] += int(holds.sum())
+        self.cheap33[1] += int(fails.sum())
 
-        m_lo, holds, fails = evaluate()
-        cheap = (int(holds.sum()), int(fails.sum()))
-        runs_before = aff.runs
+    def _finish_33(self) -> None:
+        if self.mode33 == "reuse":
+            self.notes.append("(33) does not vary over this map: the certificate's result.")
+        elif self.mode33 == "generic":
+            self.notes.append(self.memo["note33"])
+        else:
+            self._refine_33()
+
+    def _refine_33(self) -> None:
+        """Branch and bound of φ at the t of undecided points (within the map's budget),
+        each round followed by a pass over the tiles; then, for non-scalar K̂_p or ρ̂, the
+        exact points."""
+        aff, codes = self.aff, self.codes["33"]
+        cheap = tuple(self.cheap33)
         budget = self.budget
-        # refinement: branch and bound of φ at the t of undecided points
         while budget > 0:
-            und = ~holds & ~fails
-            if not und.any():
-                break
-            cand = np.unique(t[und])
+            cand = np.unique(np.concatenate(self.undecided_t))
             cand = cand[np.isfinite(cand)]
             cand = np.array([x for x in cand if float(x) not in aff.points])
-            if cand.size == 0:
+            if not self._any_undecided() or cand.size == 0:
                 break
             k = min(budget, max(1, self.executor.workers))
             pick = spread_picks(cand, np.array(sorted(aff.points)), k)
             self.say(0.5, f"(33): branch and bound of φ at {len(pick)} value(s) of t")
             aff.add_phi(pick)
             budget -= len(pick)
-            m_lo, holds, fails = evaluate()
-        refined = aff.runs - runs_before
+            self.undecided_t = []
+            for tile in self.tiles:
+                self._affine_33(tile, *self._mu(tile))
+        refined = aff.runs - self.runs_before
         exact_pts = 0
         if budget > 0 and not aff.scalar:
-            und = np.argwhere(~holds & ~fails)
-            if und.size:
-                exact_pts = self._exact_33_points(aff, und[:budget], cst, a, b * kappa, r, al,
-                                                  holds, fails, m_lo, scale)
-        self.set("33", holds, fails, m_lo, scale=scale)
-        n_und = int((~holds & ~fails).sum())
+            points = self._first_undecided("33", budget)
+            if points:
+                exact_pts = self._exact_33_points(points)
+        n_und = int(np.count_nonzero(codes == StatusCode.INCONCLUSIVE))
         form = ("exact when K̂_p = I and ρ̂ = 1 (here: yes)" if aff.scalar else
                 "a sufficient split (Weyl) since aP̂ − μ̄T̂ is not a multiple of I")
         self.notes.append(
@@ -891,38 +1046,57 @@ class _Evaluation:
             f"{aff.points.get(0.0, float('nan')):.6g}, sup λ_max(Ĝ) ≤ {aff.g_up.hi:.6g} "
             f"(Weyl) and branch-and-bound values of φ at {len(aff.points) - 1} t (chords, "
             f"φ concave); above by {len(aff.witnesses)} witness pairs (q, v) in Ω. Cheap tests "
-            f"decided {cheap[0]} HOLDS and {cheap[1]} FAILS of {holds.size} points; "
+            f"decided {cheap[0]} HOLDS and {cheap[1]} FAILS of {codes.size} points; "
             f"{refined} branch-and-bound run(s) of φ"
             + (f" and {exact_pts} exact point run(s)" if exact_pts else "")
             + f" this map; {n_und} point(s) left INCONCLUSIVE.")
 
-    def _exact_33_points(self, aff: Affine33, idxs, cst, a, b, r, al, holds, fails, m_lo,
-                         scale) -> int:
+    def _any_undecided(self) -> bool:
+        return bool(np.any(self.codes["33"] == StatusCode.INCONCLUSIVE))
+
+    def _first_undecided(self, row: str, count: int) -> list[tuple[int, ...]]:
+        """The first ``count`` undecided points of a row, in grid order."""
+        out: list[tuple[int, ...]] = []
+        for tile in self.tiles:
+            local = np.argwhere(self.codes[row][tile.index] == StatusCode.INCONCLUSIVE)
+            start = tuple(s.start for s in tile.index[:1]) + (0,) * (len(tile.shape) - 1)
+            out += [tuple(int(i) + s for i, s in zip(idx, start))
+                    for idx in local[:count - len(out)]]
+            if len(out) >= count:
+                break
+        return out
+
+    def _exact_33_points(self, points: list[tuple[int, ...]]) -> int:
         """Branch and bound of Q itself at single points (non-scalar K̂_p or ρ̂): HOLDS with
         the rigorous μ̄ and the largest α²r of the point; FAILS when, at the branch and
         bound's witness, a Rayleigh quotient with the attained μ̄ and the smallest α²r is
-        proved negative. ``b`` is κ·K_v scale."""
-        shape = self.grid.shape
+        proved negative."""
+        aff = self.aff
+        codes, margins = self.codes["33"], self.margins["33"]
         payloads, keys = [], []
-        for idx in idxs:
-            idx = tuple(idx)
-            beta = Interval.config(float(al[idx])).sq() * Interval.config(float(r[idx]))
-            payloads.append((aff.key_p, aff.key_v, aff.key_r, float(a[idx]), float(b[idx]),
-                             _at(cst["mu_U"].hi, shape, idx), float(beta.hi)))
-            keys.append((idx, beta))
+        for idx in points:
+            pt = self.grid.point(idx)
+            mu_U, mu_L = self._mu(pt)
+            a, b = float(pt.full("K_p").flat[0]), float(pt.full("K_v").flat[0] * self.kappa)
+            al, r = float(pt.full("alpha").flat[0]), float(pt.full("rho").flat[0])
+            beta = Interval.config(al).sq() * Interval.config(r)
+            rr = Interval.config(r)
+            scale = self._scale_33(pt, self._t_33(pt)[0], mu_U)
+            payloads.append((aff.key_p, aff.key_v, aff.key_r, a, b,
+                             float(np.asarray(mu_U.hi).flat[0]), float(beta.hi)))
+            keys.append((idx, beta, rr, float(np.asarray(mu_L.lo).flat[0]),
+                         float(np.asarray(scale).flat[0])))
         res = self.ctx.run(self.executor, "exact33", payloads)
-        for (idx, beta), rr_, pay in zip(keys, res, payloads):
-            rr = Interval.config(float(r[idx]))
+        for (idx, beta, rr, mu_lo, scale), rr_, pay in zip(keys, res, payloads):
             if rr_.bound is not None:
                 lo = float((rr * Interval(rr_.bound)).lo)
-                if lo > MARGIN_FLOOR * max(1.0, float(np.broadcast_to(scale, shape)[idx])):
-                    holds[idx] = True
-                    m_lo[idx] = max(m_lo[idx], lo)
+                if lo > MARGIN_FLOOR * max(1.0, scale):
+                    codes[idx] = StatusCode.HOLDS
+                    margins[idx] = max(margins[idx], lo)
                     continue
             if rr_.witness is None:
                 continue
             z = np.asarray(rr_.witness)
-            mu_lo = _at(cst["mu_L"].lo, shape, idx)
             W, G = aff.shape.values(z[None, :])
             M = t1.q33_combine(pay[3] * aff.P, pay[4] * W[0], np.diag(aff.rho), G[0], mu_lo,
                                beta.lo)
@@ -933,77 +1107,98 @@ class _Evaluation:
             up = t1.q33_combine(Interval.config(pay[3]) * cP, Interval.config(pay[4]) * cW,
                                 cT, cG, mu_lo, beta).hi
             if float(up) < 0:
-                fails[idx] = True
+                codes[idx] = StatusCode.FAILS
         return len(keys)
 
-    def _generic_33(self, cst) -> None:
-        """Other readings of (33): the certificate's condition_33 per distinct point (within
-        the budget); INCONCLUSIVE beyond it."""
-        shape = self.grid.shape
-        holds = np.zeros(shape, bool)
-        margin = np.full(shape, np.nan)
-        cfg = self.cfg
-        swept33 = [k for k in self.grid.swept if k in depends("33")]
+    def _prepare_generic_33(self) -> None:
+        """Other readings of (33): the certificate's condition_33 once (decoupled T_s, s not
+        a saturation) or per distinct point within the budget (in order of the swept
+        values), INCONCLUSIVE beyond it."""
+        cfg, ctx = self.cfg, self.ctx
         s = cfg.shaping("s")
         if cfg.verify.T_s_set == "decoupled" and s["shape"] != "saturation":
-            res = condition_33(cfg, self.ctx.model, self.ctx.quantities, self.ctx.region,
-                               self.ctx.q_e, self.ctx.constants["mu_bar"])
-            self.statuses["33"], self.margins["33"] = _broadcast_result(res, shape)
-            self.notes.append(f"(33): {res.detail}")
+            res = condition_33(cfg, ctx.model, ctx.quantities, ctx.region, ctx.q_e,
+                               ctx.constants["mu_bar"])
+            self.memo["cond33"] = [((), res)]
+            self.memo["note33"] = f"(33): {res.detail}"
             return
-        flat = {k: self.full(k).ravel() for k in swept33}
-        combos = sorted({tuple(flat[k][i] for k in swept33) for i in range(holds.size)})
-        chosen = combos[: self.budget] if swept33 else [()]
+        swept33 = [k for k in self.grid.swept if k in depends("33")]
+        axis_values = [self.grid.axes[k][1] for k in swept33]
+        n_combos = int(np.prod([len(v) for v in axis_values])) if swept33 else 1
+        chosen = list(itertools.islice(itertools.product(*axis_values), self.budget)) \
+            if swept33 else [()]
         payloads = []
         for combo in chosen:
             vals = dict(zip(swept33, combo))
-            i = next(i for i in range(holds.size)
-                     if all(flat[k][i] == vals[k] for k in swept33)) if swept33 else 0
-            idx = np.unravel_index(i, shape)
-            mu = ConstantBound(_at(cst["mu_U"].hi, shape, idx), _at(cst["mu_L"].lo, shape, idx),
-                               None, "map", True)
+            # the first grid point with these values
+            idx = [0] * len(self.grid.shape)
+            for k, v in vals.items():
+                dim, values = self.grid.axes[k]
+                idx[dim] = int(np.searchsorted(values, v))
+            mu_U, mu_L = self._mu(self.grid.point(tuple(idx)))
+            mu = ConstantBound(float(np.asarray(mu_U.hi).flat[0]),
+                               float(np.asarray(mu_L.lo).flat[0]), None, "map", True)
             try:
                 payloads.append((config_at(cfg, **vals) if vals else cfg, mu))
             except ConfigError:  # an invalid point (see (22)) stays INCONCLUSIVE
                 payloads.append(None)
         todo = [pl for pl in payloads if pl is not None]
-        done = iter(self.ctx.run(self.executor, "cond33", todo) if todo else [])
+        done = iter(ctx.run(self.executor, "cond33", todo) if todo else [])
         results = [next(done) if pl is not None else None for pl in payloads]
-        st = np.full(shape, Status.INCONCLUSIVE.value, dtype=_STATUS_DTYPE)
-        for combo, res in zip(chosen, results):
+        self.memo["cond33"] = [(tuple(zip(swept33, combo)), res)
+                               for combo, res in zip(chosen, results)]
+        self.memo["note33"] = (f"(33) ({cfg.verify.T_s_set} T_s, {s['shape']}): the "
+                               f"certificate's condition_33 at {len(chosen)} of {n_combos} "
+                               f"distinct points (exact_budget); the rest INCONCLUSIVE.")
+
+    def _generic_33(self, tile: _Tile) -> None:
+        codes = np.full(tile.shape, StatusCode.INCONCLUSIVE, np.int8)
+        margin = np.full(tile.shape, np.nan)
+        for combo, res in self.memo["cond33"]:
             if res is None:
                 continue
-            mask = np.ones(shape, bool)
-            for k, v in zip(swept33, combo):
-                mask &= self.full(k) == v
-            st[mask] = res.status.value
+            mask = np.ones(tile.shape, bool)
+            for k, v in combo:
+                mask &= tile.full(k) == v
+            codes[mask] = _code(res.status)
             margin[mask] = np.nan if res.margin is None else res.margin
-        self.statuses["33"], self.margins["33"] = st, margin
-        self.notes.append(f"(33) ({cfg.verify.T_s_set} T_s, {s['shape']}): the certificate's "
-                          f"condition_33 at {len(chosen)} of {len(combos)} distinct points "
-                          f"(exact_budget); the rest INCONCLUSIVE.")
+        self.store(tile, "33", codes, margin)
 
     # -- the result ------------------------------------------------------------------------------
-    def _result(self, p_max) -> MapResult:
-        shape = self.grid.shape
-        rows = [r for r in self.ids if r in self.statuses]
+    def _finish(self, tile: _Tile, rows: list[str], binding: np.ndarray,
+                certified: np.ndarray) -> None:
+        """The binding row, the certified points and p_max on a tile."""
+        idx = tile.index
         scores = []
         for row in rows:
-            st = self.statuses[row]
-            rank = np.where(st == Status.FAILS.value, 0.0,
-                            np.where(st == Status.INCONCLUSIVE.value, 1.0, 2.0))
-            m = self.margins[row]
+            st = self.codes[row][idx]
+            rank = np.where(st == StatusCode.FAILS, 0.0,
+                            np.where(st == StatusCode.INCONCLUSIVE, 1.0, 2.0))
+            m = self.margins[row][idx]
             sc = self.scales.get(row)
             with np.errstate(invalid="ignore", divide="ignore"):
-                nm = m / np.abs(sc) if sc is not None else m
+                nm = m / np.abs(sc[idx]) if sc is not None else m
             nm = np.where(np.isfinite(nm), np.tanh(nm), 0.0)
             if row == ASSUMPTION:  # binding only when it does not hold
-                nm = np.ones(shape)
+                nm = np.ones(tile.shape)
             scores.append(4 * rank + nm)
-        k = np.argmin(np.stack(scores), axis=0)
-        binding = np.array(rows, dtype="<U32")[k]
-        certified = np.all(np.stack([self.statuses[row] == Status.HOLDS.value
-                                     for row in rows]), axis=0)
+        binding[idx] = np.argmin(np.stack(scores), axis=0)
+        certified[idx] = np.all(np.stack([self.codes[row][idx] == StatusCode.HOLDS
+                                          for row in rows]), axis=0)
+        if self.p_star is not None and self.ctx.ready:
+            ok33 = self.codes["33"][idx] == StatusCode.HOLDS
+            p = self.p_star[idx]
+            self.p_star[idx] = np.where(ok33 & np.isfinite(p) & (p > 0), p, np.nan)
+
+    def _result(self) -> MapResult:
+        shape = self.grid.shape
+        rows = [r for r in self.ids if r in self.codes]
+        binding = np.zeros(shape, np.int8)
+        certified = np.zeros(shape, bool)
+        for tile in self.tiles:
+            self._finish(tile, rows, binding, certified)
+        self.scales.clear()
+        p_max = self.p_star
         spec, b = self.spec, self.basis
         cfg_p = None
         if self.ctx.ready:
@@ -1045,19 +1240,20 @@ class _Evaluation:
             name=spec.name, x_param=spec.x.param, x=np.array(spec.x.values),
             y_param=None if spec.y is None else spec.y.param,
             y=None if spec.y is None else np.array(spec.y.values),
-            statuses={row: self.statuses[row] for row in rows},
+            statuses={row: self.codes[row] for row in rows},
             margins={row: self.margins[row] for row in rows},
-            binding=binding.reshape(shape), certified=certified.reshape(shape),
-            p_max=None if p_max is None else np.asarray(p_max, dtype=float).reshape(shape),
+            binding=binding, certified=certified, p_max=p_max,
             design_point=(float(design(spec.x.param)),
                           None if spec.y is None else float(design(spec.y.param))),
             config_p=cfg_p, units=units, notes=" ".join(notes),
             labels={row: label(row) for row in rows})
 
 
+
 # --- public entry points --------------------------------------------------------------------
 def feasibility_map(context: MapContext, spec: MapSpec, *, executor: Executor | None = None,
                     exact_budget: int = DEFAULT_EXACT_BUDGET,
+                    tile_points: int = DEFAULT_TILE_POINTS,
                     progress: Progress | None = None) -> MapResult:
     """The conditions of Theorem 1 and Section 2.3 over the grid of ``spec``.
 
@@ -1074,6 +1270,9 @@ def feasibility_map(context: MapContext, spec: MapSpec, *, executor: Executor | 
     exact_budget : int
         Branch-and-bound runs this map may spend on points of (33) the cheap tests leave
         undecided (0: cheap tests only).
+    tile_points : int
+        Grid points evaluated at once (whole grid rows, at least one): bounds the memory of
+        the evaluation; the result does not depend on it.
     progress : callable (fraction, message), optional
 
     Returns
@@ -1087,7 +1286,9 @@ def feasibility_map(context: MapContext, spec: MapSpec, *, executor: Executor | 
         raise TypeError(f"feasibility_map: spec must be a MapSpec, got {type(spec).__name__}")
     if int(exact_budget) < 0:
         raise ValueError("feasibility_map: exact_budget must be >= 0")
-    return _Evaluation(context, spec, executor or SerialExecutor(), exact_budget,
+    if int(tile_points) < 1:
+        raise ValueError("feasibility_map: tile_points must be >= 1")
+    return _Evaluation(context, spec, executor or SerialExecutor(), exact_budget, tile_points,
                        progress).run()
 
 
@@ -1148,10 +1349,76 @@ def default_map_specs(context: MapContext, resolution: int | None = None) -> lis
     ]
 
 
+# Bytes the default maps take, per grid point unless said otherwise (measured with
+# ru_maxrss around default_maps on examples/certified_two_link.toml and on variants of it
+# with diagonal and full gains; see map_memory_bytes).
+_BYTES_STORED_PER_ROW = 9       # an int8 status and a float64 margin
+_BYTES_STORED_PER_MAP = 10      # int8 binding, bool certified, float64 p_max
+_BYTES_SCALE_PER_ROW = 8        # the float64 scale of a row's binding score, while it runs
+_BYTES_TILE = 128               # interval temporaries per tile point, plus per axis of
+_BYTES_TILE_PER_AXIS = 384      # (34): measured 465 (scalar gains), 824 (diagonal, 2 axes)
+_BYTES_GATHER_33 = 64           # t and μ̄ gathered for the witnesses of a non-scalar (33)
+_BYTES_CSV_CELL = 100           # a CSV cell of a chunk as a Python string (measured ~60)
+_BYTES_DRAWN = 32               # a padded copy and block minima, drawing (measured ~20)
+_BYTES_FIXED = 64 * 2**20       # compiled Ŵ, Ĝ, witness samples, branch and bound of φ
+
+
+def map_memory_bytes(config: Config, resolution: int | None = None, *,
+                     tile_points: int = DEFAULT_TILE_POINTS) -> int:
+    """An upper estimate of the peak memory the default maps of ``config`` take, in bytes
+    above what the process holds before them.
+
+    It counts both maps stored (int8 statuses and binding, float64 margins and p_max),
+    the evaluation of one map (the float64 scales of its binding scores and one tile of
+    interval arithmetic, or the values of t and μ̄ a non-scalar (33) gathers), then, the
+    larger of writing them (:func:`~rnpid_verify.design.export.write_map_csv` holds a
+    chunk of :data:`~rnpid_verify.design.export.CSV_CHUNK_POINTS` points; the NPZ is
+    streamed) and drawing them (:func:`~rnpid_verify.reports.map_figures.downsample_map`),
+    and a fixed allowance for the per-value state (compiled Ŵ and Ĝ of (33), its witness
+    samples, branch and bound of φ). It reads the configuration only (no constants are
+    computed), so a budget can check a request before anything runs.
+
+    The per-point figures were measured with ``resource.getrusage(...).ru_maxrss`` around
+    :func:`default_maps` (``SerialExecutor``) on ``examples/certified_two_link.toml`` and
+    on variants with diagonal and full gains, at resolutions 50 to 2000 and tiles of 16 k
+    to 360 k points: 2 × 1000² points measured 230 MB, 2 × 2000² about 800 MB including
+    writing and drawing.
+
+    Parameters
+    ----------
+    config : Config
+    resolution : int, optional
+        Points per axis of each map (``config.maps.resolution`` by default).
+    tile_points : int
+        The tile size the maps will be evaluated with.
+
+    Returns
+    -------
+    int
+    """
+    n = int(resolution or config.maps.resolution)
+    points = n * n
+    b = basis(config)
+    axes = 1 if b.structure["K_p"] == b.structure["K_v"] == "scalar" else config.n
+    scalar_33 = bool(np.array_equal(b.K_hat["K_p"], np.eye(config.n))
+                     and np.all(b.v_hat["rho"] == 1.0))
+    rows = [len(map_ids(config, swept)) for swept in (("K_p", "K_v"), ("K_I", "eps_I"))]
+    stored = sum(points * (_BYTES_STORED_PER_ROW * r + _BYTES_STORED_PER_MAP) for r in rows)
+    evaluating = max(max(rows) * _BYTES_SCALE_PER_ROW * points
+                     + min(points, int(tile_points)) * (_BYTES_TILE + _BYTES_TILE_PER_AXIS
+                                                        * axes),
+                     0 if scalar_33 else _BYTES_GATHER_33 * points)
+    writing = CSV_CHUNK_POINTS * (5 + 2 * max(rows)) * _BYTES_CSV_CELL
+    drawing = _BYTES_DRAWN * points
+    return int(stored + _BYTES_FIXED + max(evaluating, writing, drawing))
+
+
 def default_maps(context: MapContext, *, executor: Executor | None = None,
                  resolution: int | None = None, exact_budget: int = DEFAULT_EXACT_BUDGET,
+                 tile_points: int = DEFAULT_TILE_POINTS,
                  progress: Progress | None = None) -> list[MapResult]:
-    """:func:`feasibility_map` of each of :func:`default_map_specs`."""
+    """:func:`feasibility_map` of each of :func:`default_map_specs` (the peak memory this
+    takes is bounded by :func:`map_memory_bytes`)."""
     specs = default_map_specs(context, resolution)
     out = []
     for k, spec in enumerate(specs):
@@ -1159,6 +1426,6 @@ def default_maps(context: MapContext, *, executor: Executor | None = None,
                                                        f"{spec.name}: {msg}")) \
             if progress else None
         out.append(feasibility_map(context, spec, executor=executor, exact_budget=exact_budget,
-                                   progress=sub))
+                                   tile_points=tile_points, progress=sub))
     return out
 

@@ -25,9 +25,9 @@ from flint import arb, arb_mat
 
 from ..certificate import ConstantBound, Status, jsonable
 from ..config import Config, parse_config
-from ..errors import ConfigError
 from ..derivations.codegen import to_arb
 from ..derivations.model import ArmModel
+from ..errors import ConfigError
 from ..verify.boxes import point_balls
 from ..verify.certify import Verification, verdict_of, verify
 from ..verify.conditions import ball, condition_34, not_positive_definite, q33_template

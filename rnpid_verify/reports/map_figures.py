@@ -31,12 +31,13 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 from matplotlib.ticker import MaxNLocator
 
+from ..design.map_result import MapResult, StatusCode
 from .figure_style import GREY_SAFE, STATUS_COLOURS, STATUS_HATCHES, new_figure
 from .formatting import fmt_number, mpl_text
 
-__all__ = ["MapMarker", "MARKER_KINDS", "map_figures", "map_sentence", "param_label",
-           "signed_log_margin", "plot_margin", "plot_p_max", "plot_tuning_band",
-           "plot_map_slice"]
+__all__ = ["MapMarker", "MARKER_KINDS", "MAX_CELLS", "map_figures", "map_sentence",
+           "param_label", "signed_log_margin", "plot_margin", "plot_p_max",
+           "plot_tuning_band", "plot_map_slice", "downsample_map"]
 
 MARKER_KINDS = ("design", "synthesis", "remedy")
 # Row ids of paper §2.3's two tuning conditions (the integral bound, the actuator margin).
@@ -59,6 +60,9 @@ _LINE_MARKERS = "osD^vP"
 _SCALE_FLOOR = 1e-4
 # Colour-bar ticks at least this far apart on the normalised [−1, 1] scale.
 _TICK_GAP = 0.22
+# Cells a 2-D map figure draws per axis at most: more than a report page resolves, few
+# enough that a 2000 × 2000 map draws in bounded time and memory.
+MAX_CELLS = 400
 
 
 @dataclass(frozen=True)
@@ -127,7 +131,8 @@ def _p_unit(mp) -> str:
 
 
 def _status(mp, row: str) -> np.ndarray:
-    return np.asarray(mp.statuses[row]).astype(str)
+    """The int8 :class:`StatusCode` of a row (compare with ``StatusCode.HOLDS``, ...)."""
+    return mp.status_codes[row]
 
 
 def _is_geometric(v) -> bool:
@@ -174,15 +179,108 @@ def _set_scales(ax: Axes, mp) -> None:
     ax.grid(False)
 
 
+def _finite_range(a) -> tuple[float, float] | None:
+    """(min, max) of the finite entries (None if there are none), without copying."""
+    a = np.asarray(a, float)
+    ok = np.isfinite(a)
+    if not ok.any():
+        return None
+    return (float(np.min(a, where=ok, initial=np.inf)),
+            float(np.max(a, where=ok, initial=-np.inf)))
+
+
 def _rows_with_margins(mp) -> list[str]:
     return [r for r, m in mp.margins.items() if np.isfinite(np.asarray(m, float)).any()]
 
 
 def _varies(mp, row: str) -> bool:
-    m = np.asarray(mp.margins[row], float)
-    m = m[np.isfinite(m)]
-    tol = 1e-12 * max(1.0, float(np.abs(m).max()))
-    return bool(np.ptp(m) > tol or np.unique(_status(mp, row)).size > 1)
+    lo, hi = _finite_range(mp.margins[row]) or (0.0, 0.0)
+    tol = 1e-12 * max(1.0, abs(lo), abs(hi))
+    st = _status(mp, row)
+    return bool(hi - lo > tol or st.min() != st.max())
+
+
+# --- what a figure draws of a large map ----------------------------------------------------
+def _block_axis(values: np.ndarray, factor: int, blocks: int) -> np.ndarray:
+    """The centres of ``blocks`` blocks of ``factor`` grid values, spaced as the axis is
+    (geometric, even or by interpolation), so a log axis stays one."""
+    v = np.asarray(values, float)
+    centre = np.arange(blocks) * factor + (factor - 1) / 2.0
+    last = len(v) - 1
+    if _is_geometric(v):
+        return v[0] * (v[-1] / v[0]) ** (centre / last)
+    if len(v) > 1 and np.allclose(np.diff(v), (v[-1] - v[0]) / last, rtol=1e-6):
+        return v[0] + (v[-1] - v[0]) * centre / last
+    return np.interp(centre, np.arange(len(v)), v)
+
+
+def _blocks(a: np.ndarray, factors: tuple[int, int], reduce) -> np.ndarray:
+    """``reduce`` over blocks of ``factors`` points; the last blocks are padded with copies
+    of the edge points, which change no minimum, maximum or all()."""
+    (fy, fx), (ny, nx) = factors, a.shape
+    my, mx = -(-ny // fy), -(-nx // fx)
+    padded = np.pad(a, ((0, my * fy - ny), (0, mx * fx - nx)), mode="edge")
+    return reduce(reduce(padded.reshape(my, fy, mx, fx), axis=3), axis=1)
+
+
+def _block_factors(mp, max_cells: int = MAX_CELLS) -> tuple[int, int] | None:
+    """Grid points per block along y and x, or None when the map is drawn point by point."""
+    if mp.y is None or (len(mp.x) <= max_cells and len(mp.y) <= max_cells):
+        return None
+    return -(-len(mp.y) // max_cells), -(-len(mp.x) // max_cells)
+
+
+def downsample_map(mp: MapResult, max_cells: int = MAX_CELLS) -> MapResult:
+    """A 2-D map in blocks of grid points, at most ``max_cells`` per axis, for drawing.
+
+    Each block shows its worst status (FAILS, else INCONCLUSIVE, else HOLDS), its smallest
+    margin, its smallest p_max (none when a point of it has none) and is certified only
+    when all its points are; its binding row is that of its first point (figures do not
+    draw it). The axes are the blocks' centres. A map that is small enough, or a slice, is
+    returned as it is.
+
+    Parameters
+    ----------
+    mp : MapResult
+    max_cells : int
+        Blocks per axis at most.
+
+    Returns
+    -------
+    MapResult
+    """
+    factors = _block_factors(mp, max_cells)
+    if factors is None:
+        return mp
+
+    def worst(a):
+        return _blocks(a, factors, np.min)
+
+    def smallest(a):
+        return _blocks(np.asarray(a, float), factors, np.fmin.reduce)
+
+    codes = {row: worst(c) for row, c in mp.status_codes.items()}
+    shape = next(iter(codes.values())).shape
+    return MapResult(
+        name=mp.name, x_param=mp.x_param, x=_block_axis(mp.x, factors[1], shape[1]),
+        y_param=mp.y_param, y=_block_axis(mp.y, factors[0], shape[0]), statuses=codes,
+        margins={row: smallest(m) for row, m in mp.margins.items()},
+        binding=np.asarray(mp.binding_codes)[::factors[0], ::factors[1]],
+        certified=_blocks(np.asarray(mp.certified, bool), factors, np.all),
+        p_max=None if mp.p_max is None else worst(np.asarray(mp.p_max, float)),
+        design_point=mp.design_point, config_p=mp.config_p, units=mp.units,
+        notes=mp.notes, labels=mp.labels)
+
+
+def _drawing_note(mp: MapResult) -> str:
+    """The caption's words when a figure shows blocks of the grid ("" when it does not)."""
+    factors = _block_factors(mp)
+    if factors is None:
+        return ""
+    (fy, fx), shown = factors, (-(-len(mp.y) // factors[0]), -(-len(mp.x) // factors[1]))
+    return (f" Drawn as {shown[1]} × {shown[0]} blocks of up to {fx} × {fy} grid "
+            f"points (of {len(mp.x)} × {len(mp.y)}): each block shows its worst status "
+            "(FAILS, else INCONCLUSIVE, else HOLDS) and its smallest margin and p_max.")
 
 
 # --- the colour scale of margins ------------------------------------------------------------
@@ -366,7 +464,8 @@ def plot_margin(ax: Axes, mp, row: str, fig: Figure) -> list:
     ----------
     ax : Axes
     mp : MapResult
-        A 2-D map.
+        A 2-D map (drawn in blocks beyond :data:`MAX_CELLS` per axis, see
+        :func:`downsample_map`).
     row : str
         The row id of the condition ("33", "34", ...).
     fig : Figure
@@ -377,8 +476,9 @@ def plot_margin(ax: Axes, mp, row: str, fig: Figure) -> list:
     list
         Legend handles of what the panel draws (zero contour, undecided points).
     """
+    mp = downsample_map(mp)
     m = np.asarray(mp.margins[row], float)
-    undecided = (_status(mp, row) == "INCONCLUSIVE") | ~np.isfinite(m)
+    undecided = (_status(mp, row) == StatusCode.INCONCLUSIVE) | ~np.isfinite(m)
     colour = _MarginColour.of(m)
     finite = m[np.isfinite(m)]
     cmap, norm = colour.cmap_norm(float(finite.min()), float(finite.max()))
@@ -412,7 +512,7 @@ def plot_p_max(ax: Axes, mp, fig: Figure) -> list:
     ----------
     ax : Axes
     mp : MapResult
-        A 2-D map with ``p_max``.
+        A 2-D map with ``p_max`` (drawn in blocks beyond :data:`MAX_CELLS` per axis).
     fig : Figure
         The figure that receives the colour bar.
 
@@ -421,6 +521,7 @@ def plot_p_max(ax: Axes, mp, fig: Figure) -> list:
     list
         Legend handles.
     """
+    mp = downsample_map(mp)
     P = np.asarray(mp.p_max, float)
     X, Y = np.meshgrid(mp.x, mp.y)
     ok = np.isfinite(P)
@@ -471,7 +572,7 @@ def _tuning_rows(mp) -> tuple[list[str], list[str]] | None:
 
 
 def _holds(mp, rows: list[str]) -> np.ndarray:
-    return np.all([_status(mp, r) == "HOLDS" for r in rows], axis=0)
+    return np.all([_status(mp, r) == StatusCode.HOLDS for r in rows], axis=0)
 
 
 def _joined(mp, rows: list[str]) -> str:
@@ -487,18 +588,20 @@ def plot_tuning_band(ax: Axes, mp) -> list:
     ----------
     ax : Axes
     mp : MapResult
-        A map over K_I and ε_I with an integral-bound and an actuator-margin row.
+        A map over K_I and ε_I with an integral-bound and an actuator-margin row (drawn in
+        blocks beyond :data:`MAX_CELLS` per axis).
 
     Returns
     -------
     list
         Legend handles.
     """
+    mp = downsample_map(mp)
     integral, actuator = _tuning_rows(mp)
     X, Y = np.meshgrid(mp.x, mp.y)
     a, b = _holds(mp, integral), _holds(mp, actuator)
-    undecided = np.any([_status(mp, r) == "INCONCLUSIVE" for r in integral + actuator],
-                       axis=0)
+    undecided = np.any([_status(mp, r) == StatusCode.INCONCLUSIVE
+                        for r in integral + actuator], axis=0)
     ax.set_facecolor("white")
     handles = []
     _region(ax, X, Y, undecided, colors=[STATUS_COLOURS["INCONCLUSIVE"]])
@@ -559,7 +662,8 @@ def plot_map_slice(fig: Figure, mp, markers: list[MapMarker]) -> list:
     ax.axhline(0.0, color="black", linewidth=0.9)
     ax.set_yscale("symlog", linthresh=min(scales, default=1.0))
     cert = np.asarray(mp.certified, bool)
-    undecided = np.any([_status(mp, r) == "INCONCLUSIVE" for r in mp.statuses], axis=0) \
+    undecided = np.any([_status(mp, r) == StatusCode.INCONCLUSIVE for r in mp.statuses],
+                       axis=0) \
         & ~cert
     for target in axes:
         if cert.any():
@@ -601,19 +705,28 @@ def plot_map_slice(fig: Figure, mp, markers: list[MapMarker]) -> list:
 
 # --- words -----------------------------------------------------------------------------------
 def _range_text(mp, row: str) -> str:
-    m = np.asarray(mp.margins.get(row, np.nan), float)
-    m = m[np.isfinite(m)]
-    if m.size == 0:
+    span = _finite_range(mp.margins.get(row, np.nan))
+    if span is None:
         return ""
     unit = _unit(mp, row)
-    lo, hi = fmt_number(m.min(), 3), fmt_number(m.max(), 3)
+    lo, hi = fmt_number(span[0], 3), fmt_number(span[1], 3)
     text = lo if lo == hi else f"between {lo} and {hi}"
     return text + (f" {unit}" if unit else "")
 
 
+def _binding_counts(mp) -> tuple[np.ndarray, np.ndarray]:
+    """The rows that bind somewhere (sorted by id) and at how many points each."""
+    codes = np.asarray(mp.binding_codes)
+    counts = np.array([np.count_nonzero(codes == k) for k in range(len(mp.rows))])
+    rows = np.array(mp.rows)
+    present = np.flatnonzero(counts)
+    order = np.argsort(rows[present], kind="stable")
+    return rows[present][order], counts[present][order]
+
+
 def _flat_binding(mp) -> str | None:
-    binding = np.unique(np.asarray(mp.binding).astype(str))
-    return str(binding[0]) if binding.size == 1 else None
+    rows, _ = _binding_counts(mp)
+    return str(rows[0]) if rows.size == 1 else None
 
 
 def map_sentence(mp) -> str | None:
@@ -648,12 +761,12 @@ def map_sentence(mp) -> str | None:
     if cert.any() or row is None:
         return None
     lab = _row_label(mp, row)
-    st = _status(mp, row) if row in mp.statuses else np.array(["FAILS"])
+    st = _status(mp, row) if row in mp.statuses else np.array([StatusCode.FAILS])
     margin = _range_text(mp, row)
-    if np.all(st == "FAILS"):
+    if np.all(st == StatusCode.FAILS):
         return (f"Every point of the map fails {lab}"
                 + (f": its margin stays {margin}" if margin else "") + f" over {span}.")
-    if np.all(st == "INCONCLUSIVE"):
+    if np.all(st == StatusCode.INCONCLUSIVE):
         return f"{lab} is undecided (INCONCLUSIVE) at every point of the map over {span}."
     return (f"No point of the map is certified: {lab} fails or is undecided at every point "
             f"over {span}.")
@@ -662,7 +775,7 @@ def map_sentence(mp) -> str | None:
 
 def _counts(mp) -> str:
     cert = np.asarray(mp.certified, bool)
-    rows, n = np.unique(np.asarray(mp.binding).astype(str), return_counts=True)
+    rows, n = _binding_counts(mp)
     order = np.argsort(-n)
     binding = ", ".join(f"{_row_label(mp, rows[k])} at {n[k]}" for k in order)
     return (f"certified at {int(cert.sum())} of {cert.size} grid points; the binding condition "
@@ -672,7 +785,7 @@ def _counts(mp) -> str:
 def _constant_rows_text(mp, rows: list[str]) -> str:
     parts = []
     for row in rows:
-        status = str(_status(mp, row).flat[0]).lower()
+        status = StatusCode(int(_status(mp, row).flat[0])).name.lower()
         margin = _range_text(mp, row)
         parts.append(f"{_row_label(mp, row)} {status}" + (f" (margin {margin})" if margin
                                                            else ""))
@@ -756,7 +869,9 @@ def map_figures(mp, *, markers: Sequence[Mapping] | None = None
     list of (str, str, Figure)
         Empty for a flat map (see :func:`map_sentence`). A slice: "slice". A 2-D map:
         "tuning_band" for a (K_I, ε_I) map, "p_max" when p_max varies over the map, and
-        "margins", one panel per condition that varies.
+        "margins", one panel per condition that varies. A map of more than
+        :data:`MAX_CELLS` points per axis is drawn in blocks (:func:`downsample_map`; its
+        captions say so) and described point by point.
 
     Raises
     ------
@@ -771,21 +886,21 @@ def map_figures(mp, *, markers: Sequence[Mapping] | None = None
         fig = new_figure(7.2, 5.4 if mp.p_max is not None else 3.8)
         _legend(fig, plot_map_slice(fig, mp, points))
         return [("slice", _slice_caption(mp), fig)]
+    shown, note = downsample_map(mp), _drawing_note(mp)
     if _tuning_rows(mp) is not None:
         fig = new_figure(6.4, 5.0)
         ax = fig.add_subplot()
-        handles = plot_tuning_band(ax, mp)
+        handles = plot_tuning_band(ax, shown)
         _legend(fig, handles + _draw_markers(ax, mp, points))
-        out.append(("tuning_band", _tuning_caption(mp), fig))
+        out.append(("tuning_band", _tuning_caption(mp) + note, fig))
     if mp.p_max is not None:
-        P = np.asarray(mp.p_max, float)
-        ok = np.isfinite(P)
-        if ok.any() and (not ok.all() or np.ptp(P[ok]) > 0):
+        span = _finite_range(mp.p_max)
+        if span is not None and (not np.isfinite(mp.p_max).all() or span[1] > span[0]):
             fig = new_figure(6.4, 5.2)
             ax = fig.add_subplot()
-            handles = plot_p_max(ax, mp, fig)
+            handles = plot_p_max(ax, shown, fig)
             _legend(fig, handles + _draw_markers(ax, mp, points))
-            out.append(("p_max", _p_max_caption(mp), fig))
+            out.append(("p_max", _p_max_caption(mp) + note, fig))
     rows = _rows_with_margins(mp)
     varying = [r for r in rows if _varies(mp, r)]
     if varying:
@@ -795,9 +910,9 @@ def map_figures(mp, *, markers: Sequence[Mapping] | None = None
         handles = []
         for k, row in enumerate(varying):
             ax = fig.add_subplot(nrows, cols, k + 1)
-            handles += plot_margin(ax, mp, row, fig)
+            handles += plot_margin(ax, shown, row, fig)
             handles += _draw_markers(ax, mp, points)
         _legend(fig, handles)
         constant = [r for r in rows if r not in varying]
-        out.append(("margins", _margins_caption(mp, constant), fig))
+        out.append(("margins", _margins_caption(mp, constant) + note, fig))
     return out

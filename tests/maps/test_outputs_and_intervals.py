@@ -44,10 +44,15 @@ def test_npz_round_trip_without_pickles(small):
     np.testing.assert_array_equal(data["p_max"], small.p_max)
     labels = {row: lab for row, lab in data["labels"]}
     assert set(labels) == set(small.statuses) and labels["33"] == "(33)"
-    for row in labels:
-        np.testing.assert_array_equal(data[f"status_{row}"], small.statuses[row])
-        np.testing.assert_array_equal(data[f"margin_{row}"], small.margins[row])
     meta = json.loads(str(data["meta"]))
+    names = {code: name for name, code in meta["status_codes"].items()}
+    for row in labels:
+        assert data[f"status_{row}"].dtype == np.int8
+        decoded = np.vectorize(names.get)(data[f"status_{row}"])
+        np.testing.assert_array_equal(decoded, small.statuses[row])
+        np.testing.assert_array_equal(data[f"margin_{row}"], small.margins[row])
+    rows = data["labels"][:, 0]
+    np.testing.assert_array_equal(rows[data["binding"]], small.binding)
     assert meta["x_param"] == "K_p" and meta["design_point"] == [100.0, 30.0]
 
 

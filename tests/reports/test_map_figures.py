@@ -16,9 +16,14 @@ from matplotlib.figure import Figure
 
 from rnpid_verify import theorem1 as t1
 from rnpid_verify.design.axes import UNITS, label
-from rnpid_verify.design.map_result import MapResult
+from rnpid_verify.design.map_result import MapResult, StatusCode
 from rnpid_verify.reports.figure_style import report_rc, svg_bytes
-from rnpid_verify.reports.map_figures import map_figures, map_sentence, param_label
+from rnpid_verify.reports.map_figures import (
+    downsample_map,
+    map_figures,
+    map_sentence,
+    param_label,
+)
 
 ROWS = ("28", "33", "34", "52")
 
@@ -352,3 +357,98 @@ def test_real_maps_of_the_certified_example(real_maps):
     assert not any("above every" in t for t in legend_texts(made["p_max"][1]))
     (suffix, caption, _) = draw(band)[0]
     assert suffix == "tuning_band" and "intersect at" in caption
+
+
+# --- large maps: drawn in blocks ------------------------------------------------------------
+def big_map(nx: int, ny: int) -> MapResult:
+    """A (K_p, K_v) map of nx × ny points built from codes (no per-point loop): (33) holds
+    above K_v = 2, (34) right of K_p = 5, undecided near each boundary; p_max where both
+    hold."""
+    x, y = np.geomspace(1.0, 100.0, nx), np.geomspace(1.0, 100.0, ny)
+    X, Y = np.meshgrid(x, y)
+    margins = {"28": np.full(X.shape, 0.7), "33": 40.0 * np.log(Y / 2.0),
+               "34": 5.0 * np.log(X / 5.0)}
+    codes = {r: np.where(m > 0.05, StatusCode.HOLDS,
+                         np.where(m < -0.05, StatusCode.FAILS, StatusCode.INCONCLUSIVE)
+                         ).astype(np.int8) for r, m in margins.items()}
+    certified = np.all([c == StatusCode.HOLDS for c in codes.values()], axis=0)
+    binding = np.where(codes["34"] != StatusCode.HOLDS, 2,
+                       np.where(codes["33"] != StatusCode.HOLDS, 1, 0)).astype(np.int8)
+    units = {"K_p": UNITS["K_p"], "K_v": UNITS["K_v"], "p_max": UNITS["p"]}
+    units |= {r: t1.spec(r).unit for r in margins}
+    return MapResult(name="big map", x_param="K_p", x=x, y_param="K_v", y=y, statuses=codes,
+                     margins=margins, binding=binding, certified=certified,
+                     p_max=np.where(certified, 0.02 * np.log(X), np.nan),
+                     design_point=(10.0, 10.0), config_p=0.05, units=units,
+                     labels={r: label(r) for r in margins})
+
+
+def test_a_large_map_is_drawn_in_blocks_of_its_worst_points():
+    mp = big_map(1000, 900)
+    codes = dict(mp.status_codes)
+    codes["28"] = codes["28"].copy()
+    codes["28"][450, 500] = StatusCode.FAILS          # one failing point in a holding block
+    codes["28"][10, 10] = StatusCode.INCONCLUSIVE     # one undecided point
+    margins = dict(mp.margins, **{"28": mp.margins["28"].copy()})
+    margins["28"][450, 500] = -3.0
+    mp = with_statuses(mp, codes, margins)
+    shown = downsample_map(mp)
+    assert shown.certified.shape == (300, 334)         # blocks of 3 × 3 points
+    assert len(shown.x) == 334 and len(shown.y) == 300
+    assert shown.x[0] > mp.x[0] and abs(shown.x[-1] / mp.x[-1] - 1) < 0.01
+    r = np.diff(np.log(shown.x))
+    assert np.allclose(r, r[0])                         # still a geometric axis
+    st = shown.status_codes["28"]
+    assert st[150, 166] == StatusCode.FAILS and shown.margins["28"][150, 166] == -3.0
+    assert st[3, 3] == StatusCode.INCONCLUSIVE
+    assert np.count_nonzero(st != StatusCode.HOLDS) == 2
+    # a block is certified only when all its points are, and has p_max only then
+    full = mp.certified[:900, :999].reshape(300, 3, 333, 3).all(axis=(1, 3))
+    np.testing.assert_array_equal(shown.certified[:, :333], full)
+    assert np.all(np.isnan(shown.p_max[~shown.certified]))
+    assert downsample_map(gains_map()) is not None and downsample_map(slice_map()).y is None
+
+
+def with_statuses(mp: MapResult, codes: dict, margins: dict) -> MapResult:
+    """``mp`` with other statuses and margins (certified and p_max follow them)."""
+    certified = np.all([c == StatusCode.HOLDS for c in codes.values()], axis=0)
+    return MapResult(name=mp.name, x_param=mp.x_param, x=mp.x, y_param=mp.y_param, y=mp.y,
+                     statuses=codes, margins=margins, binding=mp.binding_codes,
+                     certified=certified, p_max=np.where(certified, mp.p_max, np.nan),
+                     design_point=mp.design_point, config_p=mp.config_p, units=mp.units,
+                     labels=mp.labels)
+
+
+def test_a_large_map_figure_draws_at_most_400_cells_per_axis():
+    mp = big_map(1201, 700)
+    made = {s: (c, f) for s, c, f in draw(mp)}
+    assert set(made) == {"p_max", "margins"}
+    for suffix, (caption, fig) in made.items():
+        assert "Drawn as 301 × 350 blocks of up to 4 × 2 grid points (of 1201 × 700)" \
+            in caption, suffix
+        meshes = [c for ax in fig.axes for c in ax.collections if isinstance(c, QuadMesh)
+                  and ax.get_label() != "<colorbar>"]
+        assert all(m.get_array().size <= 400 * 400 and m.get_rasterized() for m in meshes)
+        ax = fig.axes[0]
+        assert ax.get_xscale() == "log" and ax.get_yscale() == "log"
+    # the words count grid points, not blocks
+    assert f"certified at {int(mp.certified.sum())} of {mp.certified.size} grid points" \
+        in made["margins"][0]
+    assert "Drawn as" not in next(c for s, c, _ in draw(gains_map()) if s == "margins")
+
+
+@pytest.mark.slow
+def test_a_2000_by_2000_map_draws_in_bounded_memory():
+    """The schema's largest map: every figure of it, as SVG, with less than 200 MB traced
+    beyond the map itself (whose margins alone take 96 MB)."""
+    import tracemalloc
+
+    mp = big_map(2000, 2000)
+    tracemalloc.start()
+    try:
+        made = draw(mp)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert {s for s, _, _ in made} == {"p_max", "margins"}
+    assert peak < 200e6, peak
