@@ -2,32 +2,59 @@
 
 The one place that reads or writes files, prints, and picks exit codes (DESIGN.md):
 0 certified, 1 not certified (violated or inconclusive), 2 bad input or usage,
-3 internal failure.
+3 internal failure, 130 interrupted (Ctrl-C; 143 for SIGTERM).
+
+A run estimates its memory and time from the configuration first (:mod:`.budget`) and
+refuses what exceeds the caps; it then writes into a staged copy of the output folder that
+replaces the old one only when every file is written (:mod:`.run_folder`), so an error, a
+Ctrl-C or a kill leaves the earlier outputs as they were.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import os
+import signal
 import sys
 import tempfile
+import threading
 import traceback
 from pathlib import Path
 
 from . import __version__, layout
 from .certificate import Verdict
-from .config import config_sha256, parse_config, read_config_text
-from .errors import ConfigError, RnpidError
+from .config import config_sha256, parse_config_text, read_config_text
+from .errors import RnpidError
 
 EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, EXIT_BAD_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
+SCHEDULER_TIMEOUT = 10.0  # seconds a --scheduler may take to answer
 
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # usage errors exit 2 with a short message, as argparse does
         self.print_usage(sys.stderr)
         self.exit(EXIT_BAD_INPUT, f"rnpid-verify: error: {message}\n")
+
+
+def _size_arg(text: str) -> float:
+    from .budget import parse_size
+
+    try:
+        return parse_size(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _duration_arg(text: str) -> float:
+    from .budget import parse_duration
+
+    try:
+        return parse_duration(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -51,18 +78,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="run the map sweeps and Monte-Carlo campaigns on this Dask "
                         "distributed scheduler (default: the cores of this machine)")
+    p.add_argument("--max-memory", metavar="SIZE", default="2G", type=_size_arg,
+                   help="refuse a run whose estimated memory exceeds SIZE (default 2G)")
+    p.add_argument("--max-time", metavar="DURATION", default="2h", type=_duration_arg,
+                   help="refuse a run whose estimated time exceeds DURATION (default 2h)")
     p.add_argument("--version", action="version", version=f"rnpid-verify {__version__}")
     return p
 
 
-def atomic_write(path: Path, data: bytes | str) -> None:
-    """Write ``data`` to ``path`` so that a reader sees the old file or the whole new one."""
+def atomic_write(path: Path, data) -> None:
+    """Write ``data`` to ``path`` so that a reader sees the old file or the whole new one.
+
+    ``data`` is bytes, a string (written as UTF-8), or a callable that writes into the
+    binary file handle it is given (large outputs, streamed a chunk at a time)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    raw = data.encode("utf-8") if isinstance(data, str) else data
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as fh:
-            fh.write(raw)
+            if callable(data):
+                data(fh)
+            else:
+                fh.write(data.encode("utf-8") if isinstance(data, str) else data)
             fh.flush()
             os.fsync(fh.fileno())
         umask = os.umask(0)
@@ -113,14 +149,15 @@ def _write_simulations(out_dir: Path, result) -> None:
 
 
 def _scheduler_reachable(address: str) -> bool:
-    """Connect once before the long stages, so that a wrong --scheduler fails at once."""
-    from .scaleout import Executor
+    """Ask the scheduler once before the long stages, so that a wrong --scheduler fails at
+    once (within the timeout, whatever the peer does)."""
+    from .errors import SchedulerUnreachable
+    from .scaleout import check_scheduler
 
     try:
-        Executor.from_address(address, timeout=10.0).close()
-    except Exception as exc:  # noqa: BLE001 - any connection failure is bad input here
-        print(f"rnpid-verify: cannot reach the Dask scheduler at {address!r}: {exc}",
-              file=sys.stderr)
+        check_scheduler(address, timeout=SCHEDULER_TIMEOUT)
+    except SchedulerUnreachable as exc:
+        print(f"rnpid-verify: {exc}", file=sys.stderr)
         return False
     return True
 
@@ -130,13 +167,13 @@ def _write_maps(out_dir: Path, result) -> None:
     if not result.maps:
         return
     from .certificate import jsonable
-    from .design import map_summary, map_to_csv, map_to_npz
+    from .design.export import map_summary, write_map_csv, write_map_npz
 
     summaries = []
     for k, mp in enumerate(result.maps):
         npz, csv = layout.map_files(k)
-        atomic_write(out_dir / npz, map_to_npz(mp))
-        atomic_write(out_dir / csv, map_to_csv(mp))
+        atomic_write(out_dir / npz, lambda fh, mp=mp: write_map_npz(mp, fh))
+        atomic_write(out_dir / csv, lambda fh, mp=mp: write_map_csv(mp, fh))
         summaries.append({"file": npz.rsplit("/", 1)[-1].removesuffix(".npz")}
                          | map_summary(mp))
     if result.synthesis is not None:
@@ -174,37 +211,106 @@ def _printer(quiet: bool):
     return progress
 
 
+@contextlib.contextmanager
+def _interruptible():
+    """SIGINT and SIGTERM raise KeyboardInterrupt in the main thread, whatever handler the
+    process inherited (a shell starts background jobs with SIGINT ignored); the first one
+    wins, later ones are ignored while the run cleans up. Yields a dict that records which
+    signal arrived."""
+    caught: dict[str, int] = {}
+    if threading.current_thread() is not threading.main_thread():
+        yield caught
+        return
+
+    def handler(signum, frame):
+        if "signal" in caught:
+            return
+        caught["signal"] = signum
+        raise KeyboardInterrupt
+
+    old = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield caught
+    finally:
+        for sig, h in old.items():
+            signal.signal(sig, h)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    # heavy imports after argument parsing keep --help fast
-    from .pipeline import Stages, run
+    _show_warnings()
+    with _interruptible() as caught:
+        state: dict = {}
+        try:
+            return _main(args, state)
+        except KeyboardInterrupt:
+            sig = caught.get("signal", signal.SIGINT)
+            folder = state.get("folder")
+            done = folder is not None and folder.committed
+            print(f"rnpid-verify: interrupted ({signal.Signals(sig).name}); " +
+                  ("the new outputs were already in place" if done else
+                   "earlier outputs left as they were"), file=sys.stderr)
+            return 128 + int(sig)  # 130 for SIGINT, as shells report it; 143 for SIGTERM
+
+
+def _show_warnings() -> None:
+    """Warnings of the library (e.g. a Dask cluster that lost its workers, so that the rest
+    of a sweep runs here) reach the user on standard error."""
+    import logging
+
+    log = logging.getLogger("rnpid_verify")
+    if not log.handlers:
+        handler = logging.StreamHandler(sys.stderr)
+        handler.setFormatter(logging.Formatter("rnpid-verify: warning: %(message)s"))
+        log.addHandler(handler)
+        log.setLevel(logging.WARNING)
+
+
+def _main(args, state: dict) -> int:
+    from .budget import check
+    from .errors import ConfigError
+    from .run_folder import OutputFolderError, RunFolder
 
     config_path = Path(args.config)
     try:
         text = read_config_text(config_path)
-        import tomllib
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"{config_path.name} is not valid TOML: {exc}") from None
-        config = parse_config(data)
+        config = parse_config_text(text, config_path.name)
     except ConfigError as exc:
         print(f"rnpid-verify: bad configuration: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except Exception:  # noqa: BLE001 - a parser bug is an internal failure, never a verdict
+        return _internal_failure()
     out_dir = Path(args.out) if args.out else Path("rnpid-out") / config_path.stem
-    if args.scheduler and not _scheduler_reachable(args.scheduler):
-        return EXIT_BAD_INPUT
+    from .pipeline import Stages, run  # heavy imports after the config is known to be good
+
     stages = Stages(simulate=not args.no_sim, maps=not args.no_maps, audit=not args.no_audit,
                     design=not args.no_design, scheduler=args.scheduler)
     try:
-        result = run(config, config_sha256(text), progress=_printer(args.quiet), stages=stages)
-        cert = result.certificate
-        payload = json.dumps(cert.to_json(), indent=2, ensure_ascii=False, allow_nan=False)
-        _write_simulations(out_dir, result)
-        _write_maps(out_dir, result)
-        progress = _printer(args.quiet)
-        report = _write_report(out_dir, result, text, progress) if not args.no_report else None
-        atomic_write(out_dir / layout.CERTIFICATE, payload + "\n")
+        check(config, stages, max_bytes=args.max_memory, max_seconds=args.max_time)
+    except ConfigError as exc:
+        print(f"rnpid-verify: bad configuration: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if args.scheduler and not _scheduler_reachable(args.scheduler):
+        return EXIT_BAD_INPUT
+    try:
+        with RunFolder(out_dir) as folder:
+            state["folder"] = folder
+            result = run(config, config_sha256(text), progress=_printer(args.quiet),
+                         stages=stages)
+            cert = result.certificate
+            payload = json.dumps(cert.to_json(), indent=2, ensure_ascii=False,
+                                 allow_nan=False)
+            staging = folder.staging
+            _write_simulations(staging, result)
+            _write_maps(staging, result)
+            report = (_write_report(staging, result, text, _printer(args.quiet))
+                      if not args.no_report else None)
+            atomic_write(staging / layout.CERTIFICATE, payload + "\n")
+            folder.commit({"config_sha256": config_sha256(text),
+                           "verdict": cert.verdict.value})
+    except OutputFolderError as exc:
+        print(f"rnpid-verify: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     except ConfigError as exc:
         print(f"rnpid-verify: bad configuration: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -212,15 +318,19 @@ def main(argv: list[str] | None = None) -> int:
         print(f"rnpid-verify: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except Exception:  # noqa: BLE001 - an internal failure is reported, not hidden
-        traceback.print_exc()
-        print("rnpid-verify: internal failure (exit 3); earlier outputs were left as they were",
-              file=sys.stderr)
-        return EXIT_INTERNAL
+        return _internal_failure()
     try:
-        _summary(result, out_dir, report)
+        _summary(result, folder.out, report)
     except BrokenPipeError:  # the reader (e.g. `| head`) went away: not an error of the run
         sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - keeps the exit from re-raising
     return EXIT_CERTIFIED if cert.verdict == Verdict.CERTIFIED else EXIT_NOT_CERTIFIED
+
+
+def _internal_failure() -> int:
+    traceback.print_exc()
+    print("rnpid-verify: internal failure (exit 3); earlier outputs were left as they were",
+          file=sys.stderr)
+    return EXIT_INTERNAL
 
 
 def _summary(result, out_dir: Path, report=None) -> None:

@@ -13,7 +13,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from ..config import Config
-from ..scaleout import Executor, config_key, process_cache, task_seed
+from ..scaleout import Executor, task_seed
 
 __all__ = ["CampaignSpec", "CampaignRun", "CampaignResult", "campaign_configs",
            "run_campaign"]
@@ -63,9 +63,13 @@ class CampaignResult:
 
 def campaign_configs(config: Config, spec: CampaignSpec) -> list[tuple[int, int, Config]]:
     """(index, seed, variant config) of every run."""
-    out = []
+    return list(_variants(config, spec, range(spec.runs)))
+
+
+def _variants(config: Config, spec: CampaignSpec, indices):
+    """(index, seed, variant config) of the runs ``indices``: run k depends on k alone."""
     base_q0 = None if config.task.q0 is None else np.asarray(config.task.q0, float)
-    for k in range(spec.runs):
+    for k in indices:
         seed = task_seed(spec.seed, k)
         rng = np.random.default_rng(seed)
         lengths = np.asarray(config.estimate.lengths, float) * (
@@ -81,9 +85,11 @@ def campaign_configs(config: Config, spec: CampaignSpec) -> list[tuple[int, int,
             q0 = base_q0 + rng.uniform(-spec.q0_spread, spec.q0_spread, config.n)
             task = task.model_copy(update={"q0": tuple(float(v) for v in q0)})
         sim = config.simulation.model_copy(update={"seed": seed})
-        out.append((k, seed, config.model_copy(update={"estimate": estimate, "task": task,
-                                                       "simulation": sim})))
-    return out
+        yield k, seed, config.model_copy(update={"estimate": estimate, "task": task,
+                                                 "simulation": sim})
+
+
+CAMPAIGN_BATCH = 64
 
 
 def _run_one(index: int, seed: int, variant: Config, scheme: str, scenario: str
@@ -91,8 +97,9 @@ def _run_one(index: int, seed: int, variant: Config, scheme: str, scenario: str
     from ..derivations.model import build_model
     from .simulate import simulate
 
-    model = process_cache(("campaign-model", config_key(variant)), lambda: build_model(variant))
-    res = simulate(model, variant, scheme, scenario, seed=seed)
+    # Every variant has its own estimate, so its model is used once: not cached, which would
+    # keep one model per run in every worker.
+    res = simulate(build_model(variant), variant, scheme, scenario, seed=seed)
     m = res.metrics
     q0 = variant.task.q0 if variant.task.q0 is not None else tuple(res.q[0]) if len(res.q) \
         else ()
@@ -116,10 +123,19 @@ def run_campaign(config: Config, spec: CampaignSpec, executor: Executor | None =
     """Every run of the campaign (in index order) and a summary: the fraction that
     succeeded and converged, and quantiles of the steady-state error, settling time and
     windup time."""
-    tasks = [(k, seed, cfg, spec.scheme, spec.scenario)
-             for k, seed, cfg in campaign_configs(config, spec)]
     executor = executor or Executor.serial()
-    runs = tuple(executor.map(_run_one, tasks, progress=progress))
+    # Batches bound the configurations and futures alive at once (memory stays flat in the
+    # number of runs); each batch keeps every worker busy.
+    batch = max(CAMPAIGN_BATCH, 8 * executor.workers)
+    runs: list[CampaignRun] = []
+    for start in range(0, spec.runs, batch):
+        idx = range(start, min(start + batch, spec.runs))
+        tasks = [(k, seed, cfg, spec.scheme, spec.scenario)
+                 for k, seed, cfg in _variants(config, spec, idx)]
+        done = len(runs)
+        runs += executor.map(_run_one, tasks, progress=None if progress is None else
+                             (lambda d, t, done=done: progress(done + d, spec.runs)))
+    runs = tuple(runs)
     ok = [r for r in runs if r.status == "SUCCESS"]
     summary = {
         "runs": len(runs), "succeeded": len(ok),

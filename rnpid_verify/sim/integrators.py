@@ -22,11 +22,7 @@ Every failure is mapped to a :class:`~.result.SimStatus` at once.
 
 from __future__ import annotations
 
-import atexit
 import functools
-import gc
-import shutil
-import tempfile
 import time
 from dataclasses import dataclass, field
 
@@ -34,6 +30,7 @@ import casadi as ca
 import numpy as np
 
 from .closed_loop import ClosedLoop
+from .compiled import compile_function, compiler_available
 from .result import SimStatus
 from .rosenbrock import rodas4_step
 from .tolerances import CVODES_MAX_STEPS, CVODES_SEGMENT_OUTPUTS, DIVERGENCE_BOUND, TIME_GRID_TOL
@@ -144,49 +141,18 @@ def integrate_continuous(loop: ClosedLoop, xi0: np.ndarray, t_out: np.ndarray, r
     return RawTrajectory(np.hstack(cols), status, message, stats)
 
 
-_JIT_DIR: list[str] = []
-
-
-def _jit_directory() -> str:
-    """A private temporary folder for CasADi's generated C files (removed at exit)."""
-    if not _JIT_DIR:
-        path = tempfile.mkdtemp(prefix="rnpid-sim-jit-")
-        _JIT_DIR.append(path)
-        atexit.register(_release_jit, path)
-    return _JIT_DIR[0]
-
-
-def _release_jit(path: str) -> None:
-    """Drop the compiled functions (CasADi deletes their files), then the folder."""
-    _rodas4_accumulator.cache_clear()
-    _rodas4_step.cache_clear()
-    gc.collect()
-    shutil.rmtree(path, ignore_errors=True)
-
-
-@functools.lru_cache(maxsize=1)
 def jit_available() -> bool:
-    """True when CasADi can compile a function with the system C compiler."""
-    try:
-        x = ca.SX.sym("x")
-        f = ca.Function("rnpid_jit_probe", [x], [2 * x], _jit_options())
-        return float(f(1.0)) == 2.0
-    except Exception:  # noqa: BLE001 - any compiler failure means "no JIT"
-        return False
-
-
-def _jit_options() -> dict:
-    return {"jit": True, "compiler": "shell", "jit_temp_suffix": True, "jit_cleanup": True,
-            "jit_options": {"flags": ["-O2"], "verbose": False,
-                            "directory": _jit_directory()}}
+    """True when the Rodas4 step can be compiled with the system C compiler."""
+    return compiler_available()
 
 
 @functools.lru_cache(maxsize=64)
 def _rodas4_step(loop: ClosedLoop, substeps: int, rtol: float, atol: float,
                  jit: bool) -> ca.Function:
-    """The (optionally compiled) Rodas4 step of a closed loop: built once per loop."""
-    return rodas4_step(loop.ode, loop.nx, loop.nu, substeps, rtol, atol,
-                       _jit_options() if jit else None)
+    """The (optionally compiled) Rodas4 step of a closed loop: built once per loop (and
+    compiled once per machine, see :mod:`.compiled`)."""
+    step = rodas4_step(loop.ode, loop.nx, loop.nu, substeps, rtol, atol)
+    return compile_function(step) if jit else step
 
 
 @functools.lru_cache(maxsize=64)

@@ -98,24 +98,31 @@ def run_paper_section4(model: ArmModel, config: Config, *,
     ``simulation.scenarios``; for Case 1 also Fig. 9 (nominal, Sch.-A and Sch.-B with the
     10° orientation offset); and, as a named extra, the gravity-compensated law (51)."""
     case = paper_case(config)
-    schemes = list(dict.fromkeys([config.controller.law, SCHEME_B,
-                                  *config.simulation.schemes]))
-    runs: list[tuple[ArmModel, Config, str, str, str]] = []
-    for scenario in config.simulation.scenarios:
-        runs += [(model, config, s, scenario, "paper") for s in schemes]
-    if case == 1:
+    plan = section4_plan(config)
+    variants = {"paper": (model, config)}
+    if any(v == FIG9_VARIANT for _, _, v in plan):
         cfg9 = fig9_config(config)
-        model9 = build_model(cfg9)
-        runs += [(model9, cfg9, s, "nominal", FIG9_VARIANT)
-                 for s in (config.controller.law, SCHEME_B)]
-    cfg_g = _gravity_config(config)
-    runs += [(model, cfg_g, "rnpid_gravity", scenario, GRAVITY_VARIANT)
-             for scenario in config.simulation.scenarios]
+        variants[FIG9_VARIANT] = (build_model(cfg9), cfg9)
+    variants[GRAVITY_VARIANT] = (model, _gravity_config(config))
     out = []
-    for mdl, cfg, scheme, scenario, variant in runs:
+    for scheme, scenario, variant in plan:
+        mdl, cfg = variants[variant]
         res = simulate(mdl, cfg, scheme, scenario, options=options)
         out.append(dataclasses.replace(res, variant=variant, paper_case=case))
     return out
+
+
+def section4_plan(config: Config) -> list[tuple[str, str, str]]:
+    """(scheme, scenario, variant) of every run of :func:`run_paper_section4`, in order."""
+    schemes = list(dict.fromkeys([config.controller.law, SCHEME_B,
+                                  *config.simulation.schemes]))
+    plan = [(s, scenario, "paper") for scenario in config.simulation.scenarios
+            for s in schemes]
+    if paper_case(config) == 1:
+        plan += [(s, "nominal", FIG9_VARIANT) for s in (config.controller.law, SCHEME_B)]
+    plan += [("rnpid_gravity", scenario, GRAVITY_VARIANT)
+             for scenario in config.simulation.scenarios]
+    return plan
 
 
 # ---------------------------------------------------------------------------------------
