@@ -16,9 +16,12 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-from .config import Config
 from .errors import ConfigError
+
+if TYPE_CHECKING:
+    from .config import Config
 
 __all__ = ["Cost", "estimate", "check", "parse_size", "parse_duration",
            "DEFAULT_MAX_BYTES", "DEFAULT_MAX_SECONDS"]

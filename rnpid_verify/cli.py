@@ -25,8 +25,6 @@ import traceback
 from pathlib import Path
 
 from . import __version__, layout
-from .certificate import Verdict
-from .config import config_sha256, parse_config_text, read_config_text
 from .errors import RnpidError
 
 EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, EXIT_BAD_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
@@ -267,7 +265,10 @@ def _show_warnings() -> None:
 
 
 def _main(args, state: dict) -> int:
+    # NumPy, pydantic and the rest load here, not at import: `--help` stays instant.
     from .budget import check
+    from .certificate import Verdict
+    from .config import config_sha256, parse_config_text, read_config_text
     from .errors import ConfigError
     from .run_folder import OutputFolderError, RunFolder
 

@@ -1360,7 +1360,7 @@ _BYTES_TILE_PER_AXIS = 384      # (34): measured 465 (scalar gains), 824 (diagon
 _BYTES_GATHER_33 = 64           # t and μ̄ gathered for the witnesses of a non-scalar (33)
 _BYTES_CSV_CELL = 100           # a CSV cell of a chunk as a Python string (measured ~60)
 _BYTES_DRAWN = 32               # a padded copy and block minima, drawing (measured ~20)
-_BYTES_FIXED = 64 * 2**20       # compiled Ŵ, Ĝ, witness samples, branch and bound of φ
+_BYTES_FIXED = 160 * 2**20      # compiled Ŵ, Ĝ, witness samples, φ's branch and bound, drawing
 
 
 def map_memory_bytes(config: Config, resolution: int | None = None, *,
@@ -1375,7 +1375,8 @@ def map_memory_bytes(config: Config, resolution: int | None = None, *,
     chunk of :data:`~rnpid_verify.design.export.CSV_CHUNK_POINTS` points; the NPZ is
     streamed) and drawing them (:func:`~rnpid_verify.reports.map_figures.downsample_map`),
     and a fixed allowance for the per-value state (compiled Ŵ and Ĝ of (33), its witness
-    samples, branch and bound of φ). It reads the configuration only (no constants are
+    samples, branch and bound of φ) and for what drawing loads (matplotlib's state; a fresh
+    process at 400 points per axis measured 169 MB in all). It reads the configuration only (no constants are
     computed), so a budget can check a request before anything runs.
 
     The per-point figures were measured with ``resource.getrusage(...).ru_maxrss`` around

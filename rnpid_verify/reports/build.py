@@ -42,7 +42,7 @@ from .context import (
     tuning_view,
     verdict_view,
 )
-from .figure_style import data_uri, report_rc, svg_bytes, svg_size_px
+from .figure_style import PDF_DPI, data_uri, png_bytes, report_rc, svg_bytes, svg_size_px
 from .formatting import fmt_number
 from .map_figures import map_figures, map_sentence
 from .render_html import render_html
@@ -83,27 +83,44 @@ class ReportFiles:
 
 
 class _Figures:
-    """Numbers, encodes and collects the figures as the report is assembled."""
+    """Numbers, encodes and collects the figures as the report is assembled.
 
-    def __init__(self) -> None:
+    With ``raster`` each figure is also drawn as a PNG for the PDF: WeasyPrint draws an
+    inline SVG node by node in Python (about 15 s for the report's ~30 000 nodes, most of
+    them glyphs of the labels), a raster image at once; the HTML and the figure files keep
+    the vectors."""
+
+    def __init__(self, raster: bool = False) -> None:
         self.files: dict[str, bytes] = {}
         self.warnings: list[str] = []
         self.count = 0
+        self.raster = raster
+        self.pdf_uris: dict[str, str] = {}   # SVG data URI -> PNG data URI
 
     def add(self, name: str, make: Callable[[], Any], caption: str, alt: str
             ) -> dict[str, Any] | None:
         try:
-            svg = svg_bytes(make())
+            fig = make()
+            svg = svg_bytes(fig)
             w, h = svg_size_px(svg)
+            png = png_bytes(fig, dpi=PDF_DPI) if self.raster else None
         except Exception as exc:  # noqa: BLE001 - one bad figure must not stop the report
             self.warnings.append(f"figure {name} could not be drawn: "
                                  f"{type(exc).__name__}: {exc}")
             return None
         self.count += 1
         self.files[f"{name}.svg"] = svg
-        return {"id": f"fig-{name}", "number": self.count, "uri": data_uri(svg,
-                                                                          "image/svg+xml"),
+        uri = data_uri(svg, "image/svg+xml")
+        if png is not None:
+            self.pdf_uris[uri] = data_uri(png, "image/png")
+        return {"id": f"fig-{name}", "number": self.count, "uri": uri,
                 "caption": caption, "alt": alt, "width": w, "height": h}
+
+    def for_pdf(self, html: str) -> str:
+        """``html`` with each figure's SVG replaced by its PNG (same size on the page)."""
+        for svg_uri, png_uri in self.pdf_uris.items():
+            html = html.replace(svg_uri, png_uri)
+        return html
 
 
 def _safe_name(text: str, k: int) -> str:
@@ -274,7 +291,8 @@ def build_report(bundle: ReportBundle, *, pdf: bool | None = None) -> ReportFile
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     config, cert = bundle.config, bundle.certificate
-    figs = _Figures()
+    want_pdf = config.report.pdf if pdf is None else pdf
+    figs = _Figures(raster=want_pdf)
     with report_rc():
         ws = workspace_data(bundle)
         ws_fig = figs.add(
@@ -320,12 +338,11 @@ def build_report(bundle: ReportBundle, *, pdf: bool | None = None) -> ReportFile
     timings["html"] = time.perf_counter() - t1
 
     warnings = list(figs.warnings)
-    want_pdf = config.report.pdf if pdf is None else pdf
     if want_pdf:
         from .pdf import html_to_pdf
 
         t2 = time.perf_counter()
-        pdf_bytes, message, pdf_warnings = html_to_pdf(html)
+        pdf_bytes, message, pdf_warnings = html_to_pdf(figs.for_pdf(html))
         timings["pdf"] = time.perf_counter() - t2
         warnings += pdf_warnings
     else:

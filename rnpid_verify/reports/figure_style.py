@@ -20,10 +20,12 @@ from matplotlib.backends.backend_svg import FigureCanvasSVG
 from matplotlib.figure import Figure
 
 __all__ = ["LineStyle", "scheme_style", "new_figure", "svg_bytes", "png_bytes", "data_uri",
-           "report_rc", "svg_size_px", "GREY_SAFE", "STATUS_COLOURS", "STATUS_HATCHES", "PNG_DPI",
+           "PDF_DPI", "report_rc", "svg_size_px", "GREY_SAFE", "STATUS_COLOURS", "STATUS_HATCHES",
+           "PNG_DPI",
            "CONFIGURATION_STYLES"]
 
 PNG_DPI = 150   # print quality for the PNG copies (A4 at ~7 in width is ~1000 px)
+PDF_DPI = 150   # the PDF's raster figures: crisp in print, drawn at once by WeasyPrint
 
 # Okabe-Ito colours, ordered so that neighbours also differ in lightness in grey print.
 GREY_SAFE = ("#000000", "#E69F00", "#0072B2", "#009E73", "#CC79A7", "#D55E00", "#56B4E9",

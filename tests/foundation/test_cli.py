@@ -86,3 +86,21 @@ def test_unreachable_scheduler_exits_2(capsys):
     assert code == 2
     err = capsys.readouterr().err
     assert "cannot reach the Dask scheduler" in err and "Traceback" not in err
+
+
+def test_help_loads_no_numerical_library():
+    """`rnpid-verify --help` answers from the standard library alone (start-up in tens of
+    milliseconds, measured in benchmarks/bench_startup.py): NumPy, pydantic, SymPy, CasADi
+    and matplotlib load only once a config is to be run."""
+    import subprocess
+    import sys
+
+    script = ("import sys, contextlib, io\n"
+              "from rnpid_verify.cli import main\n"
+              "with contextlib.redirect_stdout(io.StringIO()), contextlib.suppress(SystemExit):\n"
+              "    main(['--help'])\n"
+              "heavy = {'numpy', 'pydantic', 'sympy', 'casadi', 'matplotlib', 'flint'}\n"
+              "print(sorted(heavy & set(sys.modules)))\n")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=60, check=True)
+    assert done.stdout.strip() == "[]", done.stdout

@@ -279,7 +279,7 @@ def test_a_forked_maps_stage_stays_within_the_estimate(certified_config, certifi
 
 
 _STAGE = textwrap.dedent("""
-    import os, resource, sys, tomllib
+    import os, resource, sys, tempfile, tomllib
     from pathlib import Path
     from rnpid_verify.config import parse_config
     from rnpid_verify.design import MapContext
@@ -300,8 +300,8 @@ _STAGE = textwrap.dedent("""
         pass
     before = peak()
     maps = default_maps(ctx, resolution=int(sys.argv[2]))
-    with open(os.devnull, "wb") as sink:
-        for mp in maps:
+    for mp in maps:  # a real file: a ZIP writer needs to seek (os.devnull tells 0)
+        with tempfile.TemporaryFile() as sink:
             write_map_npz(mp, sink)
             write_map_csv(mp, sink)
     with report_rc():
