@@ -44,5 +44,5 @@ def bench(path: Path) -> None:
 
 
 if __name__ == "__main__":
-    for name in ("paper_case1.toml", "paper_case2.toml"):
+    for name in (sys.argv[1:] or ["paper_case1.toml", "paper_case2.toml"]):
         bench(ROOT / "examples" / name)

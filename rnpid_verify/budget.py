@@ -241,7 +241,7 @@ def _count(x: float) -> str:
 
 def _size(b: float) -> str:
     for unit, k in (("TiB", 1024**4), ("GiB", 1024**3), ("MiB", 1024**2)):
-        if b >= k:
+        if b >= 1000 * k / 1024:   # 1000 MiB reads as 0.977 GiB, not 1e+03 MiB
             return f"{b / k:.3g} {unit}"
     return f"{b / 1024:.3g} KiB"
 

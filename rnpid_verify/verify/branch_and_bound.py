@@ -152,6 +152,20 @@ class _Incumbent:
                 return
 
 
+# Boxes a search bounds before it asks for its cap: most suprema converge sooner, and the
+# reduced search costs a compilation (~0.1–0.5 s) that only a slow search repays.
+CAP_AFTER_BOXES = 400
+
+
+def _safe_cap(upper_cap: Callable[[], float | None]) -> float:
+    """The cap, or ``inf`` (no cap) when it fails or is not a finite number."""
+    try:
+        c = upper_cap()
+    except (ArithmeticError, ValueError):
+        return math.inf
+    return float(c) if c is not None and math.isfinite(c) else math.inf
+
+
 def _close(upper: float, lower: float, rel_tol: float, abs_tol: float) -> bool:
     if not (math.isfinite(upper) and math.isfinite(lower)):
         return False
@@ -172,7 +186,8 @@ def maximize(upper_bound: Callable[[Box], float],
              local_refine: Callable[[np.ndarray], np.ndarray] | None = None,
              point_lower: Callable[[np.ndarray], float] | None = None,
              boundary_upper_bound: Callable[[Box], float] | None = None,
-             seed: int = 0, min_rel_width: float = _MIN_REL_WIDTH) -> SupResult:
+             seed: int = 0, min_rel_width: float = _MIN_REL_WIDTH,
+             upper_cap: Callable[[], float | None] | None = None) -> SupResult:
     """Rigorous best-first branch and bound for ``sup_{z in region} f(z)``.
 
     Parameters
@@ -202,6 +217,11 @@ def maximize(upper_bound: Callable[[Box], float],
         Seed of the sampling.
     min_rel_width : float
         Boxes whose widths relative to the region's box are all below this are not split.
+    upper_cap : callable () -> float or None, optional
+        A rigorous upper bound of the supremum obtained another way (e.g. by the reduced
+        search of :mod:`.invariance`), asked for once the search has bounded
+        :data:`CAP_AFTER_BOXES` boxes without converging; the search then stops as soon as
+        its lower bound meets the smaller of the cap and its own bound.
 
     Returns
     -------
@@ -272,11 +292,16 @@ def maximize(upper_bound: Callable[[Box], float],
                 best.offer(P, _safe_values(values, P))
 
     message = ""
+    cap = math.inf
     while True:
         if not heap:
             message = "every box was proven outside the region"
             break
-        top = -heap[0][0]
+        if upper_cap is not None and boxes >= CAP_AFTER_BOXES:
+            flush()
+            cap = _safe_cap(upper_cap)
+            upper_cap = None
+        top = min(-heap[0][0], cap)
         if _close(top, best.value, rel_tol, abs_tol):
             message = "converged"
             break
@@ -321,7 +346,7 @@ def maximize(upper_bound: Callable[[Box], float],
     if not heap:
         upper = -math.inf
     else:
-        upper = -heap[0][0]
+        upper = min(-heap[0][0], cap)
     converged = (not heap) or _close(upper, best.value, rel_tol, abs_tol)
     if converged and message != "converged" and heap:
         message = "converged"
@@ -460,7 +485,8 @@ def sup_lambda_max(fn: SymmetricMatrixFunction, region: Region, *, local: bool =
     refine = LambdaMaxRefiner(fn.casadi, region, sense="max") if local else None
     return maximize(fn.lambda_max_upper, fn.lambda_max_values, region, local_refine=refine,
                     point_lower=lambda z: fn.lambda_max_at(z).lower,
-                    boundary_upper_bound=lambda b: fn.lambda_max_upper(b, region), **kwargs)
+                    boundary_upper_bound=lambda b: fn.lambda_max_upper(b, region),
+                    upper_cap=lambda: _reduced_bound(fn, region, 1, kwargs), **kwargs)
 
 
 def inf_lambda_min(fn: SymmetricMatrixFunction, region: Region, *, local: bool = True,
@@ -470,7 +496,31 @@ def inf_lambda_min(fn: SymmetricMatrixFunction, region: Region, *, local: bool =
     refine = LambdaMaxRefiner(fn.casadi, region, sense="min") if local else None
     return minimize(fn.lambda_min_lower, fn.lambda_min_values, region, local_refine=refine,
                     point_upper=lambda z: fn.lambda_min_at(z).upper,
-                    boundary_lower_bound=lambda b: fn.lambda_min_lower(b, region), **kwargs)
+                    boundary_lower_bound=lambda b: fn.lambda_min_lower(b, region),
+                    upper_cap=lambda: _reduced_bound(fn, region, -1, kwargs), **kwargs)
+
+
+def _reduced_bound(fn: SymmetricMatrixFunction, region: Region, sign: int,
+                   options: dict) -> float | None:
+    """sup λ_max(S) (``sign`` 1) or −inf λ_min(S) (``sign`` −1) over Ω, bounded from above
+    by the search in fewer variables of :mod:`.invariance` when S is proved constant along
+    a direction; None when it is not (or Ω's image is empty)."""
+    from .invariance import reduction_of
+
+    red = reduction_of(fn.matrix, fn.symbols)
+    if red is None:
+        return None
+    image = red.image_box(region)
+    if image is None:
+        return None
+    reduced = SymmetricMatrixFunction(red.reduce(fn.matrix), red.kept)
+    sub = Region(image, red.kept)
+    opts = {k: v for k, v in options.items() if k != "upper_cap"}
+    if sign > 0:
+        res = sup_lambda_max(reduced, sub, **opts)
+        return res.upper
+    res = inf_lambda_min(reduced, sub, **opts)
+    return None if res.lower is None else -res.lower
 
 
 def sup_ratio(fn: RatioFunction, region: Region, **kwargs) -> SupResult:

@@ -234,7 +234,10 @@ def test_the_estimate_counts_what_a_map_stores(certified_config, certified_conte
     estimate = map_memory_bytes(certified_config, 30)
     assert stored < estimate
     sizes = [map_memory_bytes(certified_config, n) for n in (100, 400, 1000, 2000)]
-    assert sizes == sorted(sizes) and sizes[-1] > 5 * sizes[1]
+    # above the fixed allowance it grows with the points: 2000² − 100² is 26.6 times
+    # 400² − 100²
+    assert sizes == sorted(sizes)
+    assert sizes[-1] - sizes[0] > 20 * (sizes[1] - sizes[0])
     # the maps of 2000 × 2000 points fit the budget they were designed for, ~1.5 GB
     assert sizes[-1] < 1.0e9
     assert map_memory_bytes(certified_config, 400, tile_points=250_000) > sizes[1]

@@ -1,0 +1,106 @@
+"""Invariant directions (verify/invariance.py): proved only where they hold, and the search
+in fewer variables that they allow caps the branch and bound soundly."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from rnpid_verify.verify import branch_and_bound as bb
+from rnpid_verify.verify.boxes import Box, Region
+from rnpid_verify.verify.enclosure import SymmetricMatrixFunction
+from rnpid_verify.verify.invariance import invariant_direction, reduction_of
+
+q1, q2, q3 = sp.symbols("q1 q2 q3")
+
+
+@pytest.mark.parametrize("entries, symbols, direction", [
+    ([sp.cos(q1 - q2), 2 + sp.sin(q1 - q2) ** 2], (q1, q2), (1, 1)),
+    ([q2 * sp.sin(q2), sp.cos(q2)], (q1, q2), (1, 0)),
+    ([sp.cos(q1 - q2) / (3 + sp.sin(2 * q1 - 2 * q2))], (q1, q2), (1, 1)),
+    ([sp.cos(q1 + q2), q1 + q2], (q1, q2), (1, -1)),
+    ([sp.cos(q2 - q3), q1 ** 2], (q1, q2, q3), (0, 1, 1)),
+    ([sp.cos(q1 - q2 + q3 - q1)], (q1, q2, q3), (1, 0, 0)),
+])
+def test_a_proved_direction_leaves_every_entry_unchanged(entries, symbols, direction):
+    assert invariant_direction(sp.Matrix(entries), symbols) == direction
+    rng = np.random.default_rng(1)
+    f = sp.lambdify(symbols, entries)
+    for _ in range(20):
+        z, s = rng.uniform(-3, 3, len(symbols)), rng.uniform(-3, 3)
+        assert np.allclose(f(*z), f(*(z + s * np.array(direction))), rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("entries", [
+    [sp.cos(q1 - q2) + sp.Rational(1, 10**9) * q1],           # almost, but not invariant
+    [sp.cos(q1) * sp.cos(q2), sp.sin(q1 - q2)],               # one entry moves with q1 + q2
+    [sp.Integer(3), sp.Integer(5)],                           # constant: nothing to reduce
+    # invariant, but only after simplification: not recognised (no reduction, no error)
+    [sp.cos(q1) * sp.cos(q2) + sp.sin(q1) * sp.sin(q2)],
+])
+def test_no_direction_is_claimed_without_proof(entries):
+    assert invariant_direction(sp.Matrix(entries), (q1, q2)) is None
+
+
+def _slanted_region() -> Region:
+    """[0, 2] × [−1, 1] cut by q₁ − q₂ ≥ 0.3: the cut is a segment on which q₁ − q₂ is
+    constant."""
+    return Region(Box(np.array([0.0, -1.0]), np.array([2.0, 1.0])), (q1, q2),
+                  (q1 - q2 - sp.Rational(3, 10),))
+
+
+def _valley() -> SymmetricMatrixFunction:
+    """λ_max depends on q₁ − q₂ alone and is largest where q₁ − q₂ is smallest: on the
+    whole cut."""
+    u = q1 - q2
+    S = sp.Matrix([[2 + sp.cos(u), sp.sin(u) / 4], [sp.sin(u) / 4, 1 - u ** 2 / 8]])
+    return SymmetricMatrixFunction(S, (q1, q2))
+
+
+def test_the_image_box_holds_the_image_of_the_region():
+    region, fn = _slanted_region(), _valley()
+    red = reduction_of(fn.matrix, fn.symbols)
+    assert red is not None and red.direction == (1, 1)
+    Y = red.image_box(region)
+    Z = np.random.default_rng(0).uniform(region.box.lower, region.box.upper, (20000, 2))
+    Z = Z[region.feasible_mask(Z)]
+    y = Z[:, 0] - Z[:, 1]
+    assert Y.lower[0] <= y.min() and y.max() <= Y.upper[0]
+    assert Y.lower[0] == pytest.approx(0.3, abs=1e-15) and Y.upper[0] == pytest.approx(3.0)
+    # and the reduced function is the function
+    reduced = SymmetricMatrixFunction(red.reduce(fn.matrix), red.kept)
+    assert np.allclose(reduced.lambda_max_values(y[:, None]), fn.lambda_max_values(Z),
+                       rtol=1e-13)
+
+
+def test_the_cap_turns_a_segment_of_maximisers_into_a_short_search(monkeypatch):
+    region, fn = _slanted_region(), _valley()
+    Z = np.random.default_rng(2).uniform(region.box.lower, region.box.upper, (200000, 2))
+    dense = float(np.max(fn.lambda_max_values(Z[region.feasible_mask(Z)])))
+    capped = bb.sup_lambda_max(fn, region, rel_tol=1e-6, box_budget=3000)
+    monkeypatch.setattr(bb, "CAP_AFTER_BOXES", 10**9)
+    plain = bb.sup_lambda_max(fn, region, rel_tol=1e-6, box_budget=3000)
+    for res in (capped, plain):
+        assert res.upper >= dense
+    assert capped.converged and not plain.converged, (capped.message, plain.message)
+    assert capped.boxes < plain.boxes
+    assert capped.upper <= plain.upper
+
+
+def test_an_inf_search_is_capped_from_below_too():
+    region = _slanted_region()
+    u = q1 - q2
+    fn = SymmetricMatrixFunction(sp.Matrix([[1 - sp.cos(u)]]), (q1, q2))
+    res = bb.inf_lambda_min(fn, region, rel_tol=1e-6, box_budget=3000)
+    exact = 1 - math.cos(0.3)
+    assert res.lower <= exact <= res.upper
+    assert res.converged, res.message
+
+
+@pytest.mark.parametrize("cap", [lambda: None, lambda: math.nan, lambda: math.inf,
+                                 lambda: 1 / 0, lambda: float("x")])
+def test_a_cap_that_fails_caps_nothing(cap):
+    assert bb._safe_cap(cap) == math.inf
