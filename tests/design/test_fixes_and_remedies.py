@@ -105,8 +105,9 @@ def test_constant_free_fixes_hold_and_are_tight(violated):
     assert checked >= 6
 
 
-@pytest.mark.parametrize("cid, parameter", [("34", "controller.s.rho"),
-                                            ("34_damping", "estimate.p")])
+@pytest.mark.parametrize("cid, parameter", [
+    ("34", "controller.s.rho"),
+    pytest.param("34_damping", "estimate.p", marks=pytest.mark.slow)])
 def test_a_fix_that_moves_the_constants_holds_in_a_fresh_certificate(violated, cid,
                                                                       parameter):
     fix = next(f for f in violated.certificate.condition(cid).fixes if f.parameter == parameter)
