@@ -15,7 +15,7 @@ import numpy as np
 
 from ..config import Config
 from ..derivations.model import ArmModel
-from .closed_loop import PlantSwitches, build_closed_loop, initial_state
+from .closed_loop import ClosedLoop, PlantSwitches, build_closed_loop, initial_state
 from .controllers import SCHEMES
 from .integrators import RawTrajectory, integrate_continuous, integrate_sampled
 from .metrics import compute_metrics
@@ -23,7 +23,7 @@ from .result import SimResult
 from .signals import generate_inputs, switching_times
 from .tolerances import ROSENBROCK_SUBSTEPS, SAMPLED_RETRY_SUBSTEPS, TIME_GRID_TOL
 
-__all__ = ["SimOptions", "simulate", "output_grid", "SCENARIOS"]
+__all__ = ["SimOptions", "simulate", "output_grid", "evaluate_outputs", "SCENARIOS"]
 
 SCENARIOS = ("nominal", "perturbed")
 
@@ -142,32 +142,53 @@ def _has_sampled_inputs(config: Config, switches: PlantSwitches) -> bool:
     return bool(dist or noise)
 
 
+def evaluate_outputs(loop: ClosedLoop, xi_rows: np.ndarray, u_rows: np.ndarray) -> np.ndarray:
+    """The closed-loop outputs y = [x, τ_cmd, τ_app (17), s_I(w) (21), τ_f (56)] at k points.
+
+    ``xi_rows`` (k, nx) and ``u_rows`` (k, nu) hold one state and input per row; the result
+    is (k, 5n). One call of ``loop.output_map(k)`` evaluates all k columns; it reads and
+    writes these NumPy arrays in place (a C-ordered (k, m) array is the column-major (m, k)
+    matrix CasADi works on), so nothing is converted on the way in or out.
+    """
+    xi_rows = np.ascontiguousarray(xi_rows, dtype=float)
+    u_rows = np.ascontiguousarray(u_rows, dtype=float)
+    k = xi_rows.shape[0]
+    if xi_rows.shape != (k, loop.nx) or u_rows.shape != (k, loop.nu):
+        raise ValueError(f"expected states ({k}, {loop.nx}) and inputs ({k}, {loop.nu}), got "
+                         f"{xi_rows.shape} and {u_rows.shape}")
+    y = np.empty((k, loop.outputs.size1_out(0)))
+    if k == 0:
+        return y
+    buffer, evaluate = loop.output_map(k).buffer()
+    buffer.set_arg(0, memoryview(xi_rows))
+    buffer.set_arg(1, memoryview(u_rows))
+    buffer.set_res(0, memoryview(y))
+    evaluate()
+    if buffer.ret() != 0:
+        raise RuntimeError(f"evaluating the closed-loop outputs failed (code {buffer.ret()})")
+    return y
+
+
 def _result(model, config, loop, raw: RawTrajectory, grid, picks, U_full, scheme, scenario,
             seed, switches, t_final) -> SimResult:
     n = loop.n
     computed = raw.xi.shape[1]
     picks = picks[picks < computed]
-    xi = raw.xi[:, picks]
-    U = U_full[:, picks]
     k = picks.size
-    if k:
-        y = loop.output_map(k)(xi, U).full()
-        x, tau_cmd, tau_app, s_I_w, tau_f = (y[b * n:(b + 1) * n].T for b in range(5))
-    else:
-        x = tau_cmd = tau_app = s_I_w = tau_f = np.zeros((0, n))
-    t = grid[picks]
-    q, qd, w = (xi[loop.slices[s]].T for s in ("q", "qd", "w"))
-    tau_d = U[:n].T if switches.disturbance else np.zeros((k, n))
+    xi_rows = raw.xi.T[picks]                      # (k, nx), one output time per row
+    u_rows = U_full.T[picks]
+    y = evaluate_outputs(loop, xi_rows, u_rows)
+    x, tau_cmd, tau_app, s_I_w, tau_f = (np.ascontiguousarray(y[:, b * n:(b + 1) * n])
+                                         for b in range(5))
+    t = np.ascontiguousarray(grid[picks])
+    q, qd, w = (np.ascontiguousarray(xi_rows[:, loop.slices[s]]) for s in ("q", "qd", "w"))
+    tau_d = np.ascontiguousarray(u_rows[:, :n]) if switches.disturbance else np.zeros((k, n))
     metrics = compute_metrics(model, t, q, x, np.asarray(config.task.x_d), tau_cmd,
                               np.asarray(loop.spec.tau_max), w)
     stats = dict(raw.stats)
     stats["n_outputs"] = int(k)
     return SimResult(
         status=raw.status, message=raw.message, scheme=scheme, scenario=scenario, seed=seed,
-        t=np.ascontiguousarray(t), q=np.ascontiguousarray(q), qd=np.ascontiguousarray(qd),
-        x=np.ascontiguousarray(x), tau_cmd=np.ascontiguousarray(tau_cmd),
-        tau_app=np.ascontiguousarray(tau_app), w=np.ascontiguousarray(w),
-        s_I_w=np.ascontiguousarray(s_I_w), tau_d=np.ascontiguousarray(tau_d),
-        tau_f=np.ascontiguousarray(tau_f), metrics=metrics, stats=stats,
-        switches=dict(switches.__dict__), t_final=float(t_final),
-        config_name=config.name)
+        t=t, q=q, qd=qd, x=x, tau_cmd=tau_cmd, tau_app=tau_app, w=w, s_I_w=s_I_w,
+        tau_d=tau_d, tau_f=tau_f, metrics=metrics, stats=stats,
+        switches=dict(switches.__dict__), t_final=float(t_final), config_name=config.name)
