@@ -5,7 +5,10 @@ only bridge from it to the three back ends that evaluate formulas:
 
 * ``numpy``  -- fast vectorised floating point, for sampling and plots;
 * ``casadi`` -- symbolic graphs for integrators and NLPs (SX in, SX out);
-* ``arb``    -- python-flint ball arithmetic, for rigorous enclosures.
+* ``arb``    -- python-flint ball arithmetic, for rigorous enclosures;
+* ``intervals`` -- outward-rounded float intervals
+  (:class:`rnpid_verify.verify.interval.Interval`), rigorous like ``arb`` and vectorised
+  over many boxes at once.
 
 The generated code is printed from SymPy trees that the project built itself (user text
 reaches SymPy only through :mod:`rnpid_verify.expressions`, never through ``sympify``), so
@@ -24,7 +27,10 @@ import sympy as sp
 from flint import arb
 from sympy.printing.pycode import PythonCodePrinter
 
-__all__ = ["to_numpy", "to_casadi", "to_arb", "casadi_function"]
+from ..verify import interval as iv
+
+__all__ = ["to_numpy", "to_casadi", "to_arb", "to_intervals", "casadi_function",
+           "INTERVAL_FUNCTIONS"]
 
 
 class _ExactConstantPrinter(PythonCodePrinter):
@@ -144,6 +150,35 @@ _ARB_NS = {
 }
 
 
+def _interval_pow(x, y):
+    """x**y for a non-integer exponent, as exp(y log x) (log is NaN where x holds no
+    positive number, so is the power)."""
+    return iv.exp(iv.log(x) * y)
+
+
+_INTERVAL_NS = {
+    "_R": iv.Interval.rational,
+    "_F": iv.Interval.decimal,
+    "_PI": iv.Interval.pi(),
+    "_IPOW": iv.ipow,
+    "_POW": _interval_pow,
+    "sqrt": iv.sqrt,
+    "sin": iv.sin,
+    "cos": iv.cos,
+    "tan": iv.tan,
+    "exp": iv.exp,
+    "log": iv.log,
+    "tanh": iv.tanh,
+    "sinh": iv.sinh,
+    "cosh": iv.cosh,
+    "atan": iv.atan,
+    "Abs": abs,
+}
+# The SymPy functions that :func:`to_intervals` can enclose.
+INTERVAL_FUNCTIONS = (sp.sin, sp.cos, sp.tan, sp.exp, sp.log, sp.tanh, sp.sinh, sp.cosh,
+                      sp.atan, sp.Abs)
+
+
 def _flat(exprs) -> tuple[list[sp.Expr], tuple[int, ...] | None]:
     """Flatten a scalar, a sequence or a Matrix into a list plus the shape to restore."""
     if isinstance(exprs, sp.MatrixBase):
@@ -211,5 +246,48 @@ def to_arb(symbols: Sequence[sp.Symbol], exprs) -> Callable[..., list]:
 
     def evaluate(*args):
         return [v if isinstance(v, arb) else arb(v) for v in fn(*args)]
+
+    return evaluate
+
+
+def _check_interval_supported(exprs: list[sp.Expr]) -> None:
+    """Refuse, naming it, any part of a formula that :data:`_INTERVAL_NS` cannot enclose."""
+    for e in exprs:
+        for node in sp.preorder_traversal(e):
+            if isinstance(node, (sp.Symbol, sp.Rational, sp.Float, sp.Add, sp.Mul, sp.Pow,
+                                 INTERVAL_FUNCTIONS)) or node is sp.pi:
+                continue
+            raise ValueError(f"to_intervals: {type(node).__name__} ({node}) has no interval "
+                             f"enclosure; supported are + - * /, powers, sqrt, pi and "
+                             f"{', '.join(f.__name__ for f in INTERVAL_FUNCTIONS)}")
+
+
+def to_intervals(symbols: Sequence[sp.Symbol], exprs) -> Callable[..., list]:
+    """Interval evaluation, vectorised: arguments are
+    :class:`~rnpid_verify.verify.interval.Interval` arrays (one per symbol, broadcasting as
+    NumPy does, e.g. shape (N,) for N boxes), the result is a flat list (row-major) of
+    ``Interval`` arrays of the broadcast shape, each containing the exact value of its
+    expression for every point of the argument intervals (NaN end points: unknown).
+
+    Raises
+    ------
+    ValueError
+        If an expression uses a function without an interval enclosure (e.g. ``atan2``,
+        ``Min``, ``Piecewise``) or the constant ``E``.
+    """
+    flat, _ = _flat(exprs)
+    _check_interval_supported(flat)
+    fn = _lambdify(symbols, flat, _INTERVAL_NS)
+
+    def evaluate(*args):
+        args = [a if isinstance(a, iv.Interval) else iv.Interval(a) for a in args]
+        shape = np.broadcast_shapes(*(np.shape(x) for a in args for x in (a.lo, a.hi))) \
+            if args else ()
+        out = []
+        for v in fn(*args):
+            if not isinstance(v, iv.Interval):  # a bare number from the printer
+                v = iv.Interval.rational(v) if isinstance(v, int) else iv.Interval(v)
+            out.append(iv.Interval(np.broadcast_to(v.lo, shape), np.broadcast_to(v.hi, shape)))
+        return out
 
     return evaluate

@@ -12,22 +12,77 @@ every comparison with NaN is False, so an unknown value never decides a conditio
 Numbers read from a configuration are decimal strings that the certificate reads exactly
 (``arb(repr(x))``); :meth:`Interval.config` widens a float by a few ulps so that it holds both
 its binary and its decimal value.
+
+Elementary functions (for formulas compiled by
+:func:`rnpid_verify.derivations.codegen.to_intervals`)
+------------------------------------------------------------------------------------------
+* Integer powers (:meth:`Interval.ipow`) are repeated correctly rounded products of
+  non-negative end points, each moved one ulp outwards; the product of lower (upper) bounds
+  of non-negative numbers is a lower (upper) bound, so the chain stays rigorous. Even powers
+  go through ``|x|`` (``[0, max|x|^k]`` when the interval holds 0), odd powers are monotone.
+* ``sin``, ``cos``, ``tan``, ``exp``, ``log``, ``atan``, ``tanh``, ``sinh``, ``cosh`` are *not*
+  correctly rounded in NumPy. NumPy's own accuracy tests hold its float64 loops (the SIMD
+  ones on AVX-512 machines and the libm fallback elsewhere) to at most 1 ulp from a
+  correctly rounded reference, 2 for ``tanh`` (``numpy/_core/tests/data/umath-validation-
+  set-*.csv``), and glibc's libm documents errors of a few ulp at most for these functions
+  (glibc manual, "Known Maximum Errors in Math Functions"). Each end point value ``y`` is
+  therefore widened by :data:`LIBM_REL_PAD` ``* |y| +`` :data:`LIBM_ABS_PAD`: 16 ulps relative
+  (an ulp of a normal ``y`` is at most ``eps * |y|``) plus the smallest normal number (2^48
+  subnormal ulps), eight times NumPy's tolerance. The tests check the enclosures against
+  python-flint's ``arb`` at many points and intervals on the machine that runs them.
+* The range logic is exact: monotone functions take their end points; ``sin``/``cos``
+  include ``1`` (``-1``) whenever the interval might contain a maximum (minimum) of the
+  function, decided conservatively (the float position ``(x - x_0) / 2 pi`` of an end point
+  is off by far less than :data:`TRIG_PHASE_SLACK` periods for ``|x| <=``
+  :data:`TRIG_MAX_ARG`, and the test is widened by that slack, so an extremum is never
+  missed; a spurious one only adds ``±1`` where the function is within ~1e-17 of it).
+  ``tan`` is ``(-inf, inf)`` on an interval that may contain a pole. Beyond
+  :data:`TRIG_MAX_ARG`, where argument reduction is not trusted, ``sin`` and ``cos`` are
+  ``[-1, 1]`` and ``tan`` is ``(-inf, inf)``.
+* Exact constants (:meth:`Interval.rational`, :meth:`Interval.decimal`, :meth:`Interval.pi`)
+  are the two floats next to the exact rational value (one float when it is one), found by
+  Python's correctly rounded integer division and an exact comparison; π lies between two
+  40-digit decimals.
+
+NaN end points propagate: an interval with a NaN end is unknown, whatever function is
+applied to it.
 """
 
 from __future__ import annotations
 
+import functools
+import math
 from collections.abc import Sequence
+from fractions import Fraction
 
 import numpy as np
 from flint import arb
 
 from .rigorous_linalg import float_lower, float_upper
 
-__all__ = ["Interval", "CONFIG_PAD"]
+__all__ = [
+    "Interval", "CONFIG_PAD", "LIBM_REL_PAD", "LIBM_ABS_PAD", "TRIG_MAX_ARG",
+    "TRIG_PHASE_SLACK", "ipow", "sqrt", "sin", "cos", "tan", "exp", "log", "atan", "tanh",
+    "sinh", "cosh",
+]
 
 # Relative widening of a configuration number: covers the decimal reading of a float (half
 # an ulp away) and the rounding of k·K̂ in a variant configuration (a few ulps).
 CONFIG_PAD = 16 * np.finfo(float).eps
+# Widening of a NumPy elementary function value y: LIBM_REL_PAD * |y| + LIBM_ABS_PAD. 16 ulps
+# relative is eight times the tolerance NumPy's own tests allow its float64 loops (2 ulp for
+# tanh, 1 for the others); the absolute term (the smallest normal float) covers subnormals.
+LIBM_REL_PAD = 16 * np.finfo(float).eps
+LIBM_ABS_PAD = np.finfo(float).tiny
+# sin/cos/tan of arguments beyond this are not evaluated ([-1, 1], resp. (-inf, inf)): joint
+# angles are a few radians, and argument reduction of huge floats is not trusted.
+TRIG_MAX_ARG = 2.0**20
+# Slack, in periods, of the test "an extremum (pole) may lie in [lo, hi]": the float phase
+# (x - x_0) / P (P = 2 pi, or pi for tan's poles) of |x| <= TRIG_MAX_ARG is off by less than
+# 2e-10 periods: ulp(2^20)/2 / P from x - x_0, ulp(2^19)/2 from the division and as much
+# again from the rounding of P, about 1.5e-10 in all for P = pi.
+TRIG_PHASE_SLACK = 2.0**-30
+_TWO_PI = 2 * np.pi
 
 
 def _dn(x):
@@ -123,6 +178,122 @@ class Interval:
         lo = np.where(self.lo >= 0, self.lo, np.where(self.hi <= 0, -self.hi, 0.0))
         return Interval(lo, np.maximum(np.abs(self.lo), np.abs(self.hi)))
 
+    def ipow(self, k: int) -> Interval:
+        """x**k for an integer k (see the module notes); ``1 / x**-k`` for k < 0."""
+        k = int(k)
+        if k < 0:
+            p = self.ipow(-k)
+            r = p.recip()
+            if k % 2:
+                return r
+            # an even power is >= 0: 1/[0, b] is [1/b, inf] rather than (-inf, inf)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                edge = (p.lo == 0) & (p.hi > 0)
+                return Interval(np.where(edge, _dn(1.0 / p.hi), r.lo),
+                                np.where(edge, np.inf, r.hi))
+        if k == 0:
+            shape = np.broadcast_shapes(self.lo.shape, self.hi.shape)
+            one = np.where(np.isnan(self.lo) | np.isnan(self.hi), np.nan, np.ones(shape))
+            return Interval(one, one)
+        if k == 1:
+            return self
+        if k == 2:
+            return self.sq()
+        with np.errstate(over="ignore", invalid="ignore", under="ignore"):
+            if k % 2 == 0:
+                a = abs(self)
+                return Interval(np.maximum(_pow_dn(a.lo, k), 0.0), _pow_up(a.hi, k))
+            return Interval(_odd_pow_dn(self.lo, k), -_odd_pow_dn(-self.hi, k))
+
+    def hull(self, o: Interval) -> Interval:
+        """The smallest interval that holds both (NaN if either end point is NaN)."""
+        o = _iv(o)
+        nan = np.isnan(self.lo) | np.isnan(self.hi) | np.isnan(o.lo) | np.isnan(o.hi)
+        return Interval(np.where(nan, np.nan, np.minimum(self.lo, o.lo)),
+                        np.where(nan, np.nan, np.maximum(self.hi, o.hi)))
+
+    # -- elementary functions (module notes: widened by LIBM_REL_PAD, exact range logic) ---
+    def sin(self) -> Interval:
+        """sin x: the widened end point values, with ±1 where an extremum may lie inside."""
+        return _periodic(self, np.sin, np.pi / 2, -np.pi / 2)
+
+    def cos(self) -> Interval:
+        """cos x: the widened end point values, with ±1 where an extremum may lie inside."""
+        return _periodic(self, np.cos, 0.0, np.pi)
+
+    def tan(self) -> Interval:
+        """tan x: monotone between poles; ``(-inf, inf)`` where a pole may lie inside."""
+        lo, hi = self.lo, self.hi
+        with np.errstate(all="ignore"):
+            big = (np.abs(lo) > TRIG_MAX_ARG) | (np.abs(hi) > TRIG_MAX_ARG)
+            pole = _may_contain(lo, hi, np.pi / 2, np.pi) | big
+            ylo, yhi = _widen(np.tan(lo), np.tan(hi))
+            out_lo = np.where(pole, -np.inf, ylo)
+            out_hi = np.where(pole, np.inf, yhi)
+        return _nan_where_unknown(self, out_lo, out_hi)
+
+    def exp(self) -> Interval:
+        """exp x (increasing; the lower end is kept >= 0)."""
+        with np.errstate(all="ignore"):
+            ylo, yhi = _widen(np.exp(self.lo), np.exp(self.hi))
+        return Interval(np.maximum(ylo, 0.0), yhi)
+
+    def log(self) -> Interval:
+        """log x of the positive part: ``-inf`` lower end where the interval reaches 0, NaN
+        where it holds no positive number."""
+        with np.errstate(all="ignore"):
+            ylo, yhi = _widen(np.log(np.maximum(self.lo, 0.0)), np.log(self.hi))
+            ylo = np.where(self.lo > 0, ylo, -np.inf)
+            none = ~(self.hi > 0)
+        return Interval(np.where(none, np.nan, ylo), np.where(none, np.nan, yhi))
+
+    def atan(self) -> Interval:
+        """atan x (increasing)."""
+        with np.errstate(all="ignore"):
+            return Interval(*_widen(np.arctan(self.lo), np.arctan(self.hi)))
+
+    def tanh(self) -> Interval:
+        """tanh x (increasing, within [-1, 1])."""
+        with np.errstate(all="ignore"):
+            ylo, yhi = _widen(np.tanh(self.lo), np.tanh(self.hi))
+        return Interval(np.maximum(ylo, -1.0), np.minimum(yhi, 1.0))
+
+    def sinh(self) -> Interval:
+        """sinh x (increasing)."""
+        with np.errstate(all="ignore"):
+            return Interval(*_widen(np.sinh(self.lo), np.sinh(self.hi)))
+
+    def cosh(self) -> Interval:
+        """cosh x (even, minimum 1 at 0)."""
+        a = abs(self)
+        with np.errstate(all="ignore"):
+            ylo, yhi = _widen(np.cosh(a.lo), np.cosh(a.hi))
+        return Interval(np.maximum(ylo, 1.0), yhi)
+
+    def sqrt_strict(self) -> Interval:
+        """√x, NaN (unknown) where the interval reaches below 0: a formula that takes the
+        square root of a negative number somewhere in the box is not defined there, so no
+        bound is claimed (unlike :meth:`sqrt`, which takes the non-negative part)."""
+        r = self.sqrt()
+        neg = ~(self.lo >= 0)
+        return Interval(np.where(neg, np.nan, r.lo), np.where(neg, np.nan, r.hi))
+
+    # -- exact constants ------------------------------------------------------------------
+    @staticmethod
+    def rational(p: int, q: int = 1) -> Interval:
+        """The float hull of the exact rational p/q (a point where p/q is a float)."""
+        return _rational(int(p), int(q))
+
+    @staticmethod
+    def decimal(s: str) -> Interval:
+        """The float hull of the exact value of a decimal string such as ``"0.1"``."""
+        return _decimal(str(s))
+
+    @staticmethod
+    def pi() -> Interval:
+        """The float hull of π (two adjacent floats)."""
+        return _PI
+
     def __getitem__(self, idx) -> Interval:
         shape = np.broadcast_shapes(self.lo.shape, self.hi.shape)
         return Interval(np.broadcast_to(self.lo, shape)[idx],
@@ -143,5 +314,189 @@ class Interval:
 
 
 def _iv(x) -> Interval:
-    """A point interval of an exactly representable number (or an Interval as it is)."""
-    return x if isinstance(x, Interval) else Interval(x)
+    """A point interval of an exactly representable number (or an Interval as it is); a
+    Python integer too large for a float becomes the hull of its exact value."""
+    if isinstance(x, Interval):
+        return x
+    if isinstance(x, int) and abs(x) > 2**53:
+        return _rational(x, 1)
+    return Interval(x)
+
+
+def _hull_of_fraction(x: Fraction) -> tuple[float, float]:
+    """The two floats nearest a rational number on either side (one float if it is one).
+    ``float(Fraction)`` divides integers, which Python rounds correctly; the exact
+    comparison then says on which side of ``x`` the float lies."""
+    try:
+        f = float(x)
+    except OverflowError:
+        big = float(np.finfo(float).max)
+        return (big, math.inf) if x > 0 else (-math.inf, -big)
+    if math.isinf(f):  # pragma: no cover - float() raises instead on CPython
+        return (float(np.finfo(float).max), f) if f > 0 else (f, -float(np.finfo(float).max))
+    exact = Fraction(f)
+    if exact == x:
+        return f, f
+    return (f, math.nextafter(f, math.inf)) if exact < x else (math.nextafter(f, -math.inf), f)
+
+
+def _from_fractions(lo: Fraction, hi: Fraction) -> Interval:
+    a, _ = _hull_of_fraction(lo)
+    _, b = _hull_of_fraction(hi)
+    iv = Interval(a, b)
+    iv.lo.setflags(write=False)
+    iv.hi.setflags(write=False)
+    return iv
+
+
+@functools.lru_cache(maxsize=4096)
+def _rational(p: int, q: int) -> Interval:
+    if q == 0:
+        raise ZeroDivisionError(f"Interval.rational: {p}/0")
+    x = Fraction(p, q)
+    return _from_fractions(x, x)
+
+
+@functools.lru_cache(maxsize=4096)
+def _decimal(s: str) -> Interval:
+    x = Fraction(s)  # exact: a decimal string is a rational number
+    return _from_fractions(x, x)
+
+
+# pi = 3.14159265358979323846264338327950288419716... lies strictly between these two.
+_PI = _from_fractions(Fraction("3.141592653589793238462643383279502884197"),
+                      Fraction("3.141592653589793238462643383279502884198"))
+# The largest float an exact value can have when NumPy's result of it overflowed to inf:
+# a relative error below LIBM_REL_PAD maps every smaller value to a finite float.
+_OVERFLOW_EDGE = float(np.finfo(float).max) * (1 - LIBM_REL_PAD)
+
+
+def _pow_dn(x: np.ndarray, k: int) -> np.ndarray:
+    """A lower bound of x**k for x >= 0 (k >= 1): square and multiply, each product rounded
+    down (a product of lower bounds of non-negative numbers is a lower bound)."""
+    result, base = None, x
+    while k:
+        if k & 1:
+            result = base if result is None else np.maximum(_dn(result * base), 0.0)
+        k >>= 1
+        if k:
+            base = np.maximum(_dn(base * base), 0.0)
+    return result
+
+
+def _pow_up(x: np.ndarray, k: int) -> np.ndarray:
+    """An upper bound of x**k for x >= 0 (k >= 1), as :func:`_pow_dn` rounding up."""
+    result, base = None, x
+    while k:
+        if k & 1:
+            result = base if result is None else _up(result * base)
+        k >>= 1
+        if k:
+            base = _up(base * base)
+    return result
+
+
+def _odd_pow_dn(x: np.ndarray, k: int) -> np.ndarray:
+    """A lower bound of x**k for odd k and any sign of x."""
+    neg = x < 0
+    ax = np.abs(x)
+    return np.where(neg, -_pow_up(ax, k), _pow_dn(ax, k))
+
+
+def _widen(ylo: np.ndarray, yhi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Order two values of a monotone function and widen them by the libm margin."""
+    a, b = np.minimum(ylo, yhi), np.maximum(ylo, yhi)
+    nan = np.isnan(ylo) | np.isnan(yhi)
+    with np.errstate(invalid="ignore", over="ignore"):
+        wa = _dn(a - (LIBM_REL_PAD * np.abs(a) + LIBM_ABS_PAD))
+        wb = _up(b + (LIBM_REL_PAD * np.abs(b) + LIBM_ABS_PAD))
+    # An overflowed value (±inf) means an exact value beyond ±_OVERFLOW_EDGE: within the
+    # error model a smaller one would have come out finite. -inf below and +inf above stay.
+    wa = np.where(a == np.inf, _OVERFLOW_EDGE, np.where(a == -np.inf, -np.inf, wa))
+    wb = np.where(b == -np.inf, -_OVERFLOW_EDGE, np.where(b == np.inf, np.inf, wb))
+    return np.where(nan, np.nan, wa), np.where(nan, np.nan, wb)
+
+
+def _may_contain(lo: np.ndarray, hi: np.ndarray, x0: float, period: float) -> np.ndarray:
+    """Whether ``[lo, hi]`` may contain a point ``x0 + k * period`` (k integer); never False
+    when it does, for ``|lo|, |hi| <= TRIG_MAX_ARG`` (module notes)."""
+    u_lo = (lo - x0) / period
+    u_hi = (hi - x0) / period
+    return np.floor(u_hi + TRIG_PHASE_SLACK) >= np.ceil(u_lo - TRIG_PHASE_SLACK)
+
+
+def _nan_where_unknown(x: Interval, lo: np.ndarray, hi: np.ndarray) -> Interval:
+    nan = np.isnan(x.lo) | np.isnan(x.hi)
+    return Interval(np.where(nan, np.nan, lo), np.where(nan, np.nan, hi))
+
+
+def _periodic(x: Interval, f, x_max: float, x_min: float) -> Interval:
+    """sin or cos (``f``) of ``x``, whose maxima are at ``x_max + 2 pi k`` and minima at
+    ``x_min + 2 pi k``: the widened end point values, with 1 (-1) where a maximum (minimum)
+    may lie in the interval, and ``[-1, 1]`` beyond :data:`TRIG_MAX_ARG`."""
+    lo, hi = x.lo, x.hi
+    with np.errstate(all="ignore"):
+        big = (np.abs(lo) > TRIG_MAX_ARG) | (np.abs(hi) > TRIG_MAX_ARG)
+        lo_c = np.where(big, 0.0, lo)
+        hi_c = np.where(big, 0.0, hi)
+        ylo, yhi = _widen(f(lo_c), f(hi_c))
+        has_max = _may_contain(lo_c, hi_c, x_max, _TWO_PI) | big
+        has_min = _may_contain(lo_c, hi_c, x_min, _TWO_PI) | big
+        out_lo = np.where(has_min, -1.0, np.maximum(ylo, -1.0))
+        out_hi = np.where(has_max, 1.0, np.minimum(yhi, 1.0))
+    return _nan_where_unknown(x, out_lo, out_hi)
+
+
+def ipow(x: Interval, k: int) -> Interval:
+    """``x**k`` for an integer ``k`` (:meth:`Interval.ipow`)."""
+    return _iv(x).ipow(k)
+
+
+def sqrt(x: Interval) -> Interval:
+    """√x, NaN where the interval reaches below 0 (:meth:`Interval.sqrt_strict`)."""
+    return _iv(x).sqrt_strict()
+
+
+def sin(x: Interval) -> Interval:
+    """:meth:`Interval.sin`."""
+    return _iv(x).sin()
+
+
+def cos(x: Interval) -> Interval:
+    """:meth:`Interval.cos`."""
+    return _iv(x).cos()
+
+
+def tan(x: Interval) -> Interval:
+    """:meth:`Interval.tan`."""
+    return _iv(x).tan()
+
+
+def exp(x: Interval) -> Interval:
+    """:meth:`Interval.exp`."""
+    return _iv(x).exp()
+
+
+def log(x: Interval) -> Interval:
+    """:meth:`Interval.log`."""
+    return _iv(x).log()
+
+
+def atan(x: Interval) -> Interval:
+    """:meth:`Interval.atan`."""
+    return _iv(x).atan()
+
+
+def tanh(x: Interval) -> Interval:
+    """:meth:`Interval.tanh`."""
+    return _iv(x).tanh()
+
+
+def sinh(x: Interval) -> Interval:
+    """:meth:`Interval.sinh`."""
+    return _iv(x).sinh()
+
+
+def cosh(x: Interval) -> Interval:
+    """:meth:`Interval.cosh`."""
+    return _iv(x).cosh()
