@@ -118,8 +118,11 @@ def _build(model: ArmModel, spec: ControllerSpec, switches: PlantSwitches,
     names = ["q", "qd", "w"] + (["zbar"] if switches.friction else [])
     slices = {name: slice(k * n, (k + 1) * n) for k, name in enumerate(names)}
     ode = ca.Function("closed_loop", [xi, u], [xi_dot], ["xi", "u"], ["xi_dot"])
+    # cse: the outputs share the kinematics and the law's terms (the same values, fewer
+    # operations when they are mapped over every output sample)
     outputs = ca.Function("closed_loop_outputs", [xi, u],
-                          [ca.vertcat(fn.x(q), tau_cmd, tau_app, spec.s_I.casadi(w), tau_f)],
+                          [ca.cse(ca.vertcat(fn.x(q), tau_cmd, tau_app, spec.s_I.casadi(w),
+                                             tau_f))],
                           ["xi", "u"], ["y"])
     return ClosedLoop(n=n, nx=xi.shape[0], nu=4 * n, ode=ode, outputs=outputs, slices=slices,
                       spec=spec, switches=switches, lugre=lugre)

@@ -96,8 +96,34 @@ def _cvodes(loop: ClosedLoop, rel_grid: tuple[float, ...], rtol: float, atol: fl
     return ca.integrator("cvodes_closed_loop", "cvodes", dae, 0.0, list(rel_grid), opts)
 
 
-def _add_stats(total: dict, fn: ca.Function) -> None:
-    st = fn.stats()
+def _integrate(fn: ca.Function, x0: np.ndarray, p: np.ndarray, count: int
+               ) -> tuple[np.ndarray, dict]:
+    """The states (nx, count) of the integrator ``fn`` from ``x0`` with parameters ``p``,
+    and the solver's statistics.
+
+    Through a FunctionBuffer on NumPy memory: a C-ordered (count, nx) array is the
+    column-major (nx, count) matrix CasADi writes, so the result needs no conversion
+    (about a quarter of a 20 s run's integration time went to converting the DM). On
+    failure the call is repeated the ordinary way, for CVODES's message."""
+    x0 = np.ascontiguousarray(x0, dtype=float)
+    p = np.ascontiguousarray(p, dtype=float)
+    out = np.empty((count, x0.size))
+    buffer, evaluate = fn.buffer()
+    buffer.set_arg(fn.index_in("x0"), memoryview(x0))
+    buffer.set_arg(fn.index_in("p"), memoryview(p))
+    buffer.set_res(fn.index_out("xf"), memoryview(out))
+    try:
+        evaluate()
+        ok = buffer.ret() == 0
+    except RuntimeError:
+        ok = False
+    if not ok:  # again the ordinary way: it raises with CVODES's message and statistics
+        return np.asarray(fn(x0=x0, p=p)["xf"]), fn.stats()
+    return out.T, buffer.stats()
+
+
+def _add_stats(total: dict, fn: ca.Function | dict) -> None:
+    st = fn if isinstance(fn, dict) else fn.stats()
     for key in _CVODES_STATS:
         if key in st:
             total[key] = total.get(key, 0) + int(st[key])
@@ -120,13 +146,13 @@ def integrate_continuous(loop: ClosedLoop, xi0: np.ndarray, t_out: np.ndarray, r
         fn = _cvodes(loop, rel, rtol, atol, False, CVODES_MAX_STEPS)
         build += time.perf_counter() - t_build
         try:
-            res = np.asarray(fn(x0=cols[-1][:, -1], p=u)["xf"])
+            res, solver_stats = _integrate(fn, cols[-1][:, -1], u, len(rel))
         except RuntimeError as exc:
             status, message = _cvodes_status(exc)
             message += f" in the segment from t = {t_out[k]:.6g} s"
             _add_stats(stats, fn)
             break
-        _add_stats(stats, fn)
+        _add_stats(stats, solver_stats)
         stats["segments"] += 1
         bad = _first_bad(res)
         if bad is not None:
