@@ -45,4 +45,5 @@ def bench(path: Path) -> None:
 
 if __name__ == "__main__":
     for name in (sys.argv[1:] or ["paper_case1.toml", "paper_case2.toml"]):
-        bench(ROOT / "examples" / name)
+        name = name if "/" in name else str(ROOT / "examples" / name)
+        bench(Path(name))

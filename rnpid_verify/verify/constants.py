@@ -182,7 +182,7 @@ class ConstantsEngine:
             return self._store("k_c", ConstantBound(0.0, 0.0, list(map(float, self.q_e)),
                                                     "exact: C(q, q̇)q̇ ≡ 0", True, gap=0.0))
         best: ConstantBound | None = None
-        uppers, boxes = [], 0
+        uppers, boxes, messages = [], 0, []
         for k in range(n):
             others = [model.qd[j] for j in range(n) if j != k]
             u = [sp.S.One if j == k else model.qd[j] for j in range(n)]
@@ -196,6 +196,7 @@ class ConstantsEngine:
                                  **self._options("k_c"))
             boxes += res.boxes
             uppers.append(res.upper)
+            messages.append(f"face u_{k + 1} = 1: {res.message}")
             if best is None or (res.lower is not None and res.lower > (best.lower or -1)):
                 wq = None if res.witness is None else [float(v) for v in res.witness[:n]]
                 best = ConstantBound(None, float(res.lower), wq, "", True)
@@ -205,7 +206,8 @@ class ConstantsEngine:
             upper=upper, lower=best.lower, witness_q=best.witness_q,
             method="branch and bound over (q, u) on the faces of the unit cube, arb Taylor "
                    "forms", rigorous=upper is not None,
-            detail="k_c of (8): sup over Ω and unit v of ‖C(q, v)v‖", gap=gap, boxes=boxes,
+            detail="k_c of (8): sup over Ω and unit v of ‖C(q, v)v‖. " + "; ".join(messages),
+            gap=gap, boxes=boxes,
             seconds=time.perf_counter() - t))
 
     def _ratio(self, name: str, N: sp.Matrix, sigma, what: str) -> ConstantBound:
