@@ -1376,8 +1376,8 @@ def map_memory_bytes(config: Config, resolution: int | None = None, *,
     streamed) and drawing them (:func:`~rnpid_verify.reports.map_figures.downsample_map`),
     and a fixed allowance for the per-value state (compiled Ŵ and Ĝ of (33), its witness
     samples, branch and bound of φ) and for what drawing loads (matplotlib's state; a fresh
-    process at 400 points per axis measured 169 MB in all). It reads the configuration only (no constants are
-    computed), so a budget can check a request before anything runs.
+    process at 400 points per axis measured 169 MB in all). It reads the configuration only
+    (no constants are computed), so a budget can check a request before anything runs.
 
     The per-point figures were measured with ``resource.getrusage(...).ru_maxrss`` around
     :func:`default_maps` (``SerialExecutor``) on ``examples/certified_two_link.toml`` and

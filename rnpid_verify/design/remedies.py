@@ -25,6 +25,7 @@ from ..config import Config, parse_config
 from ..derivations.model import ArmModel
 from ..errors import ConfigError
 from ..verify.certify import verify
+from ..verify.constants import reusable_constants
 
 __all__ = ["remedies", "apply_changes", "MAX_CANDIDATES"]
 
@@ -108,10 +109,13 @@ def _joint(failing: Sequence[ConditionResult]) -> dict | None:
 
 def remedies(config: Config, model: ArmModel, checks, conditions: Sequence[ConditionResult],
              synthesis=None, *, max_candidates: int = MAX_CANDIDATES,
-             progress: Progress | None = None) -> tuple[list[dict], str]:
+             progress: Progress | None = None, constants: dict | None = None
+             ) -> tuple[list[dict], str]:
     """(remedies, note): re-verified CERTIFIED designs for a design that is not certified,
     from the fixes of ``conditions`` and the SDP ``synthesis`` (a
-    :class:`~.synthesis.GainSynthesis`, optional)."""
+    :class:`~.synthesis.GainSynthesis`, optional). ``constants``: those of ``config``'s
+    certificate; a candidate's certificate reuses the ones it shares
+    (:func:`~rnpid_verify.verify.constants.reusable_constants`)."""
     say = progress or (lambda f, m: None)
     failing = [c for c in conditions if c.status is not Status.HOLDS]
     if not failing:
@@ -136,7 +140,8 @@ def remedies(config: Config, model: ArmModel, checks, conditions: Sequence[Condi
         except ConfigError as exc:
             tried.append(f"{cand['source']}: not a valid configuration ({exc})")
             continue
-        v = verify(cfg, model, list(checks))
+        known = reusable_constants(config, cfg, constants) if constants else None
+        v = verify(cfg, model, list(checks), known=known)
         tried.append(f"{_describe(cand['changes'])} → {v.verdict.value}")
         if v.verdict is Verdict.CERTIFIED:
             found.append(cand | {"verdict": v.verdict.value,

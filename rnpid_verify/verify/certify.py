@@ -144,7 +144,11 @@ def assumption_1(config: Config, model: ArmModel, quantities: Quantities, region
 
 
 def verify(config: Config, model: ArmModel, model_checks: list[ModelCheck],
-           progress: Progress | None = None) -> Verification:
+           progress: Progress | None = None,
+           known: dict[str, ConstantBound] | None = None) -> Verification:
+    """The certificate's verification of ``config``: Assumption 1, the constants and the
+    conditions. ``known``: constants already computed for a configuration with the same
+    constants (:func:`~.constants.reusable_constants`), taken as they are."""
     say = progress or (lambda f, m: None)
     seconds: dict[str, float] = {}
     t = time.perf_counter()
@@ -175,6 +179,7 @@ def verify(config: Config, model: ArmModel, model_checks: list[ModelCheck],
                             verdict_of(assumptions, conditions), eq, region, quantities,
                             seconds)
     engine = ConstantsEngine(config, model, quantities, region, eq.center)
+    engine.cache.update(known or {})
     t = time.perf_counter()
     n_const = [0]
 

@@ -345,6 +345,7 @@ class ConstantsEngine:
         names = self.names()
         independent = [n for n in names if n not in ("eta", "p")] + (
             ["p_derived"] if self.config.estimate.p != "derive" else ["p"])
+        independent = [n for n in independent if n not in self.cache]
         workers = _default_workers() if workers is None else workers
         if workers > 1 and len(independent) > 1:
             global _FORKED_ENGINE
@@ -380,6 +381,33 @@ CONSTANT_NAMES = ("p", "k_c", "k_g", "k_g_bar", "k_j", "k_j_bar", "mu_bar", "lam
 ETA_PARTS = ("k_c", "p", "sup_norm_Jhat_inv", "sup_norm_Jhat_T", "sup_norm_Jhat_invT_M")
 
 _FORKED_ENGINE: ConstantsEngine | None = None
+
+# The controller entries a constant reads (every constant reads the arm, its estimate, the
+# task and Ω, the verification settings and the seed). K_p, K_I, α, τ̄ and s_I move none.
+CONSTANT_INPUTS = {
+    "mu_bar": ("s",),
+    "eta": ("s",),
+    "sup_lambda_max_Jhat_invT_Kv_Jhat_inv": ("K_v",),
+}
+_GAINS_NO_CONSTANT_READS = ("K_p", "K_I", "alpha", "tau_max", "s_I")
+
+
+def reusable_constants(old: Config, new: Config, constants: dict[str, ConstantBound]
+                       ) -> dict[str, ConstantBound]:
+    """The constants of ``old`` that are the constants of ``new``: none when the two
+    configurations differ anywhere but in the controller's gains and shaping functions;
+    otherwise all but those that read a changed entry (:data:`CONSTANT_INPUTS`).
+
+    A certificate of ``new`` computed afresh would recompute exactly these values (the same
+    suprema over the same Ω with the same settings and seed), so reusing them is that
+    certificate, not an approximation of it."""
+    a, b = old.model_dump(), new.model_dump()
+    ca, cb = a.pop("controller"), b.pop("controller")
+    changed = {k for k in set(ca) | set(cb) if ca.get(k) != cb.get(k)}
+    if a != b or not changed <= set(_GAINS_NO_CONSTANT_READS) | {"K_v", "s"}:
+        return {}
+    return {name: c for name, c in constants.items()
+            if not changed & set(CONSTANT_INPUTS.get(name, ()))}
 
 
 def _default_workers() -> int:
