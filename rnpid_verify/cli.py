@@ -180,17 +180,12 @@ def _write_maps(out_dir: Path, result) -> None:
                  json.dumps(jsonable(summaries), indent=2, ensure_ascii=False, allow_nan=False))
 
 
-def _write_report(out_dir: Path, result, config_text: str, progress):
+def _write_report(out_dir: Path, result, progress):
     """report.html, report.pdf (when the backend is there) and the figure files."""
-    from .reports import ReportBundle, build_report
+    from .api import report
 
     progress("report", 0.0, "figures, HTML and PDF")
-    bundle = ReportBundle(config=result.config, config_text=config_text,
-                          certificate=result.certificate, verification=result.verification,
-                          model=result.model, simulations=result.simulations,
-                          claims=result.claims, maps=result.maps, synthesis=result.synthesis,
-                          tuning=result.tuning, audit=result.audit, timings=result.timings)
-    files = build_report(bundle)
+    files = report(result)
     for name, data in files.figures.items():
         atomic_write(out_dir / layout.FIGURES / name, data)
     if result.config.report.html:
@@ -282,7 +277,8 @@ def _main(args, state: dict) -> int:
     except Exception:  # noqa: BLE001 - a parser bug is an internal failure, never a verdict
         return _internal_failure()
     out_dir = Path(args.out) if args.out else Path("rnpid-out") / config_path.stem
-    from .pipeline import Stages, run  # heavy imports after the config is known to be good
+    from . import api  # heavy imports after the config is known to be good
+    from .pipeline import Stages
 
     stages = Stages(simulate=not args.no_sim, maps=not args.no_maps, audit=not args.no_audit,
                     design=not args.no_design, scheduler=args.scheduler)
@@ -296,17 +292,16 @@ def _main(args, state: dict) -> int:
     try:
         with RunFolder(out_dir) as folder:
             state["folder"] = folder
-            result = run(config, config_sha256(text), progress=_printer(args.quiet),
-                         stages=stages)
+            result = api.run(config, config_text=text, progress=_printer(args.quiet),
+                             **dataclasses.asdict(stages))
             cert = result.certificate
-            payload = json.dumps(cert.to_json(), indent=2, ensure_ascii=False,
-                                 allow_nan=False)
+            payload = cert.to_json_text()
             staging = folder.staging
             _write_simulations(staging, result)
             _write_maps(staging, result)
-            report = (_write_report(staging, result, text, _printer(args.quiet))
+            report = (_write_report(staging, result, _printer(args.quiet))
                       if not args.no_report else None)
-            atomic_write(staging / layout.CERTIFICATE, payload + "\n")
+            atomic_write(staging / layout.CERTIFICATE, payload)
             folder.commit({"config_sha256": config_sha256(text),
                            "verdict": cert.verdict.value})
     except OutputFolderError as exc:

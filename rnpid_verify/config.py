@@ -687,6 +687,13 @@ class Config(_Section):
     maps: Maps = Maps()
     report: Report = Report()
 
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Config:
+        """Validate a mapping of sections (as TOML reads it) into a Config: the same checks
+        as :func:`parse_config`, errors a :class:`~rnpid_verify.errors.ConfigError` naming
+        the key."""
+        return parse_config(data)
+
     @property
     def n(self) -> int:
         return len(self.kinematics.lengths)

@@ -24,3 +24,12 @@ class ModelError(RnpidError):
 class SchedulerUnreachable(RnpidError):
     """A Dask scheduler address is malformed, or the scheduler there did not answer in time;
     the message is one line naming the address."""
+
+
+class CertificateError(RnpidError, ValueError):
+    """A certificate's JSON does not match the certificate's records; the message names the
+    field path (``conditions.2.status: ...``) and what was expected."""
+
+    def __init__(self, message: str, path: str = ""):
+        self.path = path
+        super().__init__(f"{path}: {message}" if path else message)

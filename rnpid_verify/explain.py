@@ -16,7 +16,8 @@ from .certificate import ConditionResult, ConstantBound, Fix, Status
 __all__ = ["SYMBOLS", "symbol", "fmt", "summary", "condition_line", "best_fix", "fix_text",
            "fix_none", "fix_unbounded", "fix_found", "integral_fix", "torque_fix", "p32_fix",
            "fix_no_constants", "fix_not_searched", "workspace_fix", "no_workspace",
-           "conditions_table", "runs_line", "decay_line", "simulation_headline"]
+           "CONDITIONS_HEADER", "conditions_cells", "conditions_table", "runs_line",
+           "decay_line", "simulation_headline"]
 
 # How the parameters of a fix are written in prose.
 SYMBOLS = {"controller.K_p": "K_p", "controller.K_v": "K_v", "controller.K_I": "K_I",
@@ -263,14 +264,23 @@ def workspace_fix(cid: str, scale: float | None, limit_fails: bool, tested: Sequ
     return f"{eq} holds at none of the tested scales {fmt(list(tested))} of Ω about q_e."
 
 
-# --- the CLI table ------------------------------------------------------------------------------
-def conditions_table(conditions: Sequence[ConditionResult]) -> list[str]:
-    """Aligned rows: condition | status | required | actual | ratio | best fix."""
-    rows = [("condition", "status", "required", "actual", "ratio", "best fix")]
+# --- the conditions table (CLI and notebooks) ---------------------------------------------------
+CONDITIONS_HEADER = ("condition", "status", "required", "actual", "ratio", "best fix")
+
+
+def conditions_cells(conditions: Sequence[ConditionResult]) -> list[tuple[str, ...]]:
+    """One row of texts per condition, in the columns of :data:`CONDITIONS_HEADER`."""
+    rows = []
     for c in conditions:
         f = best_fix(c)
         rows.append((c.equation, c.status.value, fmt(c.required), fmt(c.actual),
                      fmt(c.ratio), fix_text(f) if f else "—"))
+    return rows
+
+
+def conditions_table(conditions: Sequence[ConditionResult]) -> list[str]:
+    """Aligned rows: condition | status | required | actual | ratio | best fix."""
+    rows = [CONDITIONS_HEADER, *conditions_cells(conditions)]
     widths = [max(len(r[k]) for r in rows) for k in range(len(rows[0]))]
     return ["  ".join(cell.ljust(w) for cell, w in zip(r, widths)).rstrip() for r in rows]
 

@@ -1,6 +1,12 @@
 """The whole job as pure stages: config -> model -> checks -> certificate -> simulations
 (-> maps, audit). Stages take objects and return objects; ``progress(stage, fraction,
 message)`` is the only way they talk to the caller (the CLI prints it).
+
+:func:`derive_and_verify` makes a :class:`RunResult`; :func:`with_simulations`,
+:func:`with_design`, :func:`with_maps` and :func:`with_audit` each return a new one with
+that stage's results, and the certificate assembled again from all of them
+(:func:`_certificate`, the one place a certificate is built). :func:`run` is those stages in
+the CLI's order.
 """
 
 from __future__ import annotations
@@ -14,14 +20,16 @@ from importlib import metadata
 import numpy as np
 
 from . import __version__, explain
-from .certificate import Certificate, Verdict
+from .certificate import Certificate, Verdict, jsonable
 from .config import Config
 from .derivations.checks import model_checks
 from .derivations.model import ArmModel, build_model
 from .interpretations import interpretations
 from .verify.certify import Verification, verify
 
-__all__ = ["RunResult", "run", "versions", "Progress", "Stages", "verdict_after_audit"]
+__all__ = ["RunResult", "DesignAnswers", "run", "versions", "Progress", "Stages",
+           "verdict_after_audit", "derive_and_verify", "with_simulations", "with_design",
+           "with_maps", "with_audit"]
 
 Progress = Callable[[str, float, str], None]
 
@@ -54,6 +62,15 @@ class Stages:
 
 @dataclass(frozen=True, eq=False)
 class RunResult:
+    """The results of the stages run so far, and the certificate built from them.
+
+    ``simulations`` (:class:`~rnpid_verify.sim.result.SimResult`), ``claims`` (the paper's
+    claims about Figs. 4-9) and ``campaign`` come from :func:`with_simulations`; ``design``
+    (None until :func:`with_design` ran), ``synthesis`` and ``tuning`` from
+    :func:`with_design`; ``maps`` from :func:`with_maps`; ``audit`` from :func:`with_audit`.
+    ``timings`` [s] per stage. ``config_text`` is the configuration as given (empty when the
+    caller did not give it); ``context`` the map context that design and maps share."""
+
     config: Config
     model: ArmModel
     certificate: Certificate
@@ -66,6 +83,11 @@ class RunResult:
     campaign: object = None
     audit: object = None
     timings: dict[str, float] = field(default_factory=dict)
+    config_sha256: str = ""
+    config_text: str = ""
+    checks: list = field(default_factory=list)
+    design: DesignAnswers | None = None
+    context: object = field(default=None, repr=False)
 
 
 def _quiet(stage: str, fraction: float, message: str) -> None:
@@ -94,8 +116,12 @@ def _simulations(model: ArmModel, config: Config, ver: Verification, progress: P
     return results, claims
 
 
-@dataclass
-class _Design:
+@dataclass(frozen=True)
+class DesignAnswers:
+    """What the design stage adds to the certificate: the conditions with their ``fixes``,
+    the remedies (or why there are none), the sensitivity to Ω and p, the gain synthesis and
+    the ε_I tuning."""
+
     conditions: list
     summary: tuple[str, ...] = ()
     remedies: tuple = ()
@@ -106,7 +132,7 @@ class _Design:
 
 
 def _design(config: Config, model: ArmModel, ver: Verification, context, checks,
-            progress: Progress) -> _Design:
+            progress: Progress) -> DesignAnswers:
     """What would have to change: the fixes of every condition, the sensitivity to Ω and p,
     the SDP gain synthesis and the ε_I tuning of Section 2.3, and remedies re-verified with
     full rigour."""
@@ -119,8 +145,8 @@ def _design(config: Config, model: ArmModel, ver: Verification, context, checks,
 
     if not context.ready:
         progress("design", 1.0, "skipped: Assumption 1 does not hold, so no constants")
-        return _Design(list(ver.conditions), remedies_note="not searched: Assumption 1 is "
-                       "not established")
+        return DesignAnswers(list(ver.conditions), remedies_note="not searched: Assumption 1 "
+                             "is not established")
     conditions = condition_fixes(context, ver.conditions,
                                  progress=lambda f, m: progress("design", 0.4 * f, m))
     progress("design", 0.4, "sensitivity: Ω shrunk about q_e, the limit Ω → {q_e}, and p")
@@ -144,25 +170,26 @@ def _design(config: Config, model: ArmModel, ver: Verification, context, checks,
     tuning = tune_eps_I(context)
     progress("design", 0.8, "remedies: candidate designs, each certified afresh")
     found, note = remedies(config, model, checks, conditions, synthesis,
-                           progress=lambda f, m: progress("design", 0.8 + 0.2 * f, m))
+                           progress=lambda f, m: progress("design", 0.8 + 0.2 * f, m),
+                           constants=ver.constants)
     hopeless = explain.no_workspace(sens.get("limit", {}),
                                     float(np.linalg.eigvalsh(config.gains()["K_p"]).min()))
     if hopeless and not found:
         note = f"{note}; {hopeless}"
     progress("design", 1.0, f"{len(found)} remedies; synthesis {synthesis.status.value}; "
                             f"ε_I tuning {tuning.status.value}")
-    return _Design(conditions, remedies=tuple(found), remedies_note=note, sensitivity=sens,
-                   synthesis=synthesis, tuning=tuning)
+    return DesignAnswers(conditions, remedies=tuple(found), remedies_note=note,
+                         sensitivity=sens, synthesis=synthesis, tuning=tuning)
 
 
-def _maps(context, stages: Stages, progress: Progress) -> list:
+def _maps(context, scheduler: str | None, progress: Progress) -> list:
     """The default feasibility maps."""
     from .design import default_maps
 
     if not context.ready:
         progress("maps", 1.0, "skipped: Assumption 1 does not hold, so no constants to map")
         return []
-    with _executor(stages) as executor:
+    with _executor(scheduler) as executor:
         maps = default_maps(context, executor=executor, resolution=context.config.maps.resolution,
                             progress=lambda f, m: progress("maps", f, m))
     progress("maps", 1.0, f"{len(maps)} maps")
@@ -173,17 +200,17 @@ def _maps(context, stages: Stages, progress: Progress) -> list:
 SCHEDULER_TIMEOUT = 30.0
 
 
-def _executor(stages: Stages):
-    """The sweep executor: the Dask cluster at ``stages.scheduler`` (falling back to this
-    machine, with a logged warning, when it has no workers) or this machine's cores."""
+def _executor(scheduler: str | None):
+    """The sweep executor: the Dask cluster at ``scheduler`` (falling back to this machine,
+    with a logged warning, when it has no workers) or this machine's cores."""
     from .scaleout import Executor
 
-    if stages.scheduler:
-        return Executor.from_address(stages.scheduler, timeout=SCHEDULER_TIMEOUT)
+    if scheduler:
+        return Executor.from_address(scheduler, timeout=SCHEDULER_TIMEOUT)
     return Executor.local()
 
 
-def _campaign(config: Config, stages: Stages, progress: Progress):
+def _campaign(config: Config, scheduler: str | None, progress: Progress):
     """The Monte-Carlo campaign of ``simulation.campaign`` on the sweep executor."""
     from .sim.campaign import CampaignSpec, run_campaign
 
@@ -193,7 +220,7 @@ def _campaign(config: Config, stages: Stages, progress: Progress):
                         scheme=config.controller.law, scenario=c.scenario,
                         seed=config.simulation.seed)
     progress("campaign", 0.0, f"{c.runs} Monte-Carlo runs of {config.controller.law}")
-    with _executor(stages) as executor:
+    with _executor(scheduler) as executor:
         result = run_campaign(config, spec, executor,
                               progress=lambda done, total: progress(
                                   "campaign", done / total, f"{done}/{total} runs"))
@@ -231,8 +258,10 @@ def verdict_after_audit(verdict: Verdict, audit_result) -> tuple[Verdict, str]:
     return verdict, ""
 
 
-def run(config: Config, config_sha256: str, progress: Progress = _quiet,
-        stages: Stages = Stages()) -> RunResult:
+def derive_and_verify(config: Config, config_sha256: str,
+                      progress: Progress = _quiet) -> RunResult:
+    """The model and its checks (SymPy), then Assumption 1, the constants and the conditions:
+    a :class:`RunResult` whose certificate has no design answers, simulations or audit."""
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     progress("derive", 0.0, "deriving the model with SymPy")
@@ -245,60 +274,120 @@ def run(config: Config, config_sha256: str, progress: Progress = _quiet,
     t0 = time.perf_counter()
     ver = verify(config, model, checks, progress=lambda f, m: progress("verify", f, m))
     timings["verify"] = time.perf_counter() - t0
+    return _assembled(RunResult(config=config, model=model, certificate=None,
+                                verification=ver, timings=timings,
+                                config_sha256=config_sha256, checks=checks))
 
-    sims, claims = [], []
-    if stages.simulate and config.simulation.schemes:
+
+def with_simulations(result: RunResult, *, progress: Progress = _quiet,
+                     scheduler: str | None = None) -> RunResult:
+    """``result`` with Section 4's closed-loop runs (``simulation.schemes`` × scenarios), the
+    table of the paper's claims, and the Monte-Carlo campaign of ``simulation.campaign``
+    (on the Dask cluster at ``scheduler``, or this machine's cores)."""
+    config, timings = result.config, dict(result.timings)
+    sims, claims, campaign = [], [], None
+    if config.simulation.schemes:
         t0 = time.perf_counter()
-        sims, claims = _simulations(model, config, ver, progress)
+        sims, claims = _simulations(result.model, config, result.verification, progress)
         timings["simulate"] = time.perf_counter() - t0
-
-    campaign = None
-    if stages.simulate and config.simulation.campaign.runs > 0:
+    if config.simulation.campaign.runs > 0:
         t0 = time.perf_counter()
-        campaign = _campaign(config, stages, progress)
+        campaign = _campaign(config, scheduler, progress)
         timings["campaign"] = time.perf_counter() - t0
+    return _assembled(dataclasses.replace(result, simulations=sims, claims=claims,
+                                          campaign=campaign, timings=timings))
 
-    context = None
-    if (stages.design or (stages.maps and config.maps.enabled)) and ver.equilibrium is not None:
-        from .design import MapContext
 
-        context = MapContext.from_verification(config, model, ver)
-    design = _Design(list(ver.conditions))
-    if stages.design and context is not None:
+def _context(result: RunResult):
+    """The map context of ``result`` (built once, shared by design and maps); None without an
+    equilibrium."""
+    if result.context is not None or result.verification.equilibrium is None:
+        return result.context
+    from .design import MapContext
+
+    return MapContext.from_verification(result.config, result.model, result.verification)
+
+
+def with_design(result: RunResult, *, progress: Progress = _quiet) -> RunResult:
+    """``result`` with the design answers: the fixes of every condition, the sensitivity to
+    Ω and p, the gain synthesis, the ε_I tuning and the remedies (see :func:`_design`)."""
+    ver, context = result.verification, _context(result)
+    design, timings = DesignAnswers(list(ver.conditions)), dict(result.timings)
+    if context is not None:
         t0 = time.perf_counter()
-        design = _design(config, model, ver, context, checks, progress)
+        design = _design(result.config, result.model, ver, context, result.checks, progress)
         timings["design"] = time.perf_counter() - t0
+    return _assembled(dataclasses.replace(result, design=design, synthesis=design.synthesis,
+                                          tuning=design.tuning, context=context,
+                                          timings=timings))
 
-    maps = []
-    if stages.maps and config.maps.enabled and context is not None:
-        t0 = time.perf_counter()
-        maps = _maps(context, stages, progress)
-        timings["maps"] = time.perf_counter() - t0
-    synthesis, tuning = design.synthesis, design.tuning
 
-    audit_result = None
+def with_maps(result: RunResult, *, progress: Progress = _quiet,
+              scheduler: str | None = None) -> RunResult:
+    """``result`` with the default feasibility maps (when ``maps.enabled`` and there is an
+    equilibrium), swept on the Dask cluster at ``scheduler`` or this machine's cores."""
+    context = _context(result) if result.config.maps.enabled else None
+    if context is None:
+        return result
+    t0 = time.perf_counter()
+    maps = _maps(context, scheduler, progress)
+    timings = result.timings | {"maps": time.perf_counter() - t0}
+    return _assembled(dataclasses.replace(result, maps=maps, context=context,
+                                          timings=timings))
+
+
+def with_audit(result: RunResult, *, progress: Progress = _quiet) -> RunResult:
+    """``result`` with the audit of the proof; a CERTIFIED verdict whose proof is refuted at
+    a re-checked state becomes INCONCLUSIVE (:func:`verdict_after_audit`)."""
+    t0 = time.perf_counter()
+    audit_result = _audit(result.config, result.model, result.verification, progress)
+    timings = result.timings | {"audit": time.perf_counter() - t0}
+    return _assembled(dataclasses.replace(result, audit=audit_result, timings=timings))
+
+
+def run(config: Config, config_sha256: str, progress: Progress = _quiet,
+        stages: Stages = Stages()) -> RunResult:
+    """The whole job: derive and verify, then the stages ``stages`` selects, in this order:
+    simulations, design, maps, audit."""
+    result = derive_and_verify(config, config_sha256, progress)
+    if stages.simulate:
+        result = with_simulations(result, progress=progress, scheduler=stages.scheduler)
+    if stages.design:
+        result = with_design(result, progress=progress)
+    if stages.maps:
+        result = with_maps(result, progress=progress, scheduler=stages.scheduler)
     if stages.audit:
-        t0 = time.perf_counter()
-        audit_result = _audit(config, model, ver, progress)
-        timings["audit"] = time.perf_counter() - t0
-    verdict, reason = verdict_after_audit(ver.verdict, audit_result)
+        result = with_audit(result, progress=progress)
+    return result
 
+
+def _assembled(result: RunResult) -> RunResult:
+    return dataclasses.replace(result, certificate=_certificate(result))
+
+
+def _certificate(result: RunResult) -> Certificate:
+    """The certificate of everything ``result`` holds: the verification, the design answers
+    (or the bare conditions when design did not run), the claims, the audit's verdict policy,
+    the synthesis, campaign and tuning summaries, and the timings."""
+    config, ver = result.config, result.verification
+    design = result.design if result.design is not None else DesignAnswers(
+        list(ver.conditions), remedies_note="not searched (--no-design)")
+    verdict, reason = verdict_after_audit(ver.verdict, result.audit)
     v = config.verify
     reason = "; ".join(r for r in (ver.verdict_reason, reason) if r)
     lam_Kp = float(np.linalg.eigvalsh(config.gains()["K_p"]).min())
     summary = explain.summary(design.conditions, ver.constants, lam_Kp, ver.verdict_reason)
     certificate = Certificate(
-        verdict=verdict, verdict_reason=reason, config_sha256=config_sha256,
-        summary=summary, remedies=design.remedies,
-        remedies_note=design.remedies_note or ("not searched (--no-design)"
-                                               if not stages.design else ""),
+        verdict=verdict, verdict_reason=reason, config_sha256=result.config_sha256,
+        summary=summary, remedies=design.remedies, remedies_note=design.remedies_note,
         sensitivity=design.sensitivity,
         versions=versions(),
-        audit=None if audit_result is None else audit_result.to_json(),
-        interpretation=interpretations(config), model_checks=checks,
+        audit=None if result.audit is None else result.audit.to_json(),
+        interpretation=interpretations(config), model_checks=result.checks,
         assumptions=ver.assumptions, constants=ver.constants, conditions=design.conditions,
         provenance={"config_name": config.name,
-                    "timings_s": timings | {f"verify.{k}": s for k, s in ver.seconds.items()},
+                    "timings_s": result.timings | {f"verify.{k}": s
+                                                   for k, s in ver.seconds.items()},
                     "tolerances": {"relative_tolerance": v.relative_tolerance,
                                    "box_budget": v.box_budget, "multistart": v.multistart,
                                    "simulation_rtol": config.simulation.rtol,
@@ -306,22 +395,18 @@ def run(config: Config, config_sha256: str, progress: Progress = _quiet,
                     "seed": config.simulation.seed,
                     "equilibrium_q_e": None if ver.equilibrium is None else
                     [float(x) for x in ver.equilibrium.center]})
-    if claims:
+    if result.claims:
         certificate = dataclasses.replace(certificate, extras=certificate.extras | {
-            "paper_claims": [dataclasses.asdict(c) for c in claims]})
+            "paper_claims": [dataclasses.asdict(c) for c in result.claims]})
     extras = {}
-    if synthesis is not None:
-        extras["gain_synthesis"] = synthesis.summary()
-    if campaign is not None:
-        extras["campaign"] = campaign.to_json()["summary"]
-    if tuning is not None:
-        extras["eps_I_tuning"] = tuning.summary() if hasattr(tuning, "summary") else \
-            dataclasses.asdict(tuning)
+    if design.synthesis is not None:
+        extras["gain_synthesis"] = design.synthesis.summary()
+    if result.campaign is not None:
+        extras["campaign"] = result.campaign.to_json()["summary"]
+    if design.tuning is not None:
+        extras["eps_I_tuning"] = design.tuning.summary() if hasattr(design.tuning, "summary") \
+            else dataclasses.asdict(design.tuning)
     if extras:
-        from .certificate import jsonable
-
         certificate = dataclasses.replace(certificate,
                                           extras=certificate.extras | jsonable(extras))
-    return RunResult(config=config, model=model, certificate=certificate, verification=ver,
-                     simulations=sims, claims=claims, maps=maps, synthesis=synthesis,
-                     tuning=tuning, campaign=campaign, audit=audit_result, timings=timings)
+    return certificate
