@@ -166,7 +166,7 @@ def _design(config: Config, model: ArmModel, ver: Verification, context, checks,
             updated.append(c)
         conditions = updated
     progress("design", 0.7, "gain synthesis (cvxpy SDP) and the ε_I tuning of Section 2.3")
-    synthesis = synthesize_gains(context, reverify=False)
+    synthesis = synthesize_gains(context)
     tuning = tune_eps_I(context)
     progress("design", 0.8, "remedies: candidate designs, each certified afresh")
     found, note = remedies(config, model, checks, conditions, synthesis,

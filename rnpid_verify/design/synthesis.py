@@ -391,8 +391,12 @@ def synthesize_gains(context, *, p: float | None = None, structure: str = "diago
            f"samples of Ω, margins m33 = {prob.m33:.4g}, m34 = {prob.m34:.4g}")
     if reverify:
         from ..verify.certify import verify
+        from ..verify.constants import reusable_constants
 
-        verification = verify(new_cfg, context.model, list(context.checks))
+        # K_p and K_v changed: only the supremum that reads K_v is computed again
+        verification = verify(new_cfg, context.model, list(context.checks),
+                              known=reusable_constants(context.config, new_cfg,
+                                                       context.constants))
         bad = [f"{c.equation} {c.status.value}" for c in verification.conditions
                if c.status is not Status.HOLDS]
         msg += (f"; rigorous re-verification: {verification.verdict.value}"
