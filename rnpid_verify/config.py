@@ -2,7 +2,12 @@
 the task, the workspace Ω, the controller and the run settings.
 
 ``load_config(path)`` is the only function that opens a file; ``parse_config_text(text,
-name)`` reads TOML text and ``parse_config(mapping)`` is pure and is what tests call. Every
+name)`` reads TOML text and ``parse_config(mapping)`` is pure and is what tests call. An arm
+given as a URDF file (``arm.model = "urdf"``) is read by the first two: they open the file
+(relative to the configuration's folder), reduce it to planar link parameters
+(:mod:`rnpid_verify.urdf`) and put them in the mapping as ``arm.chain``, ``kinematics`` and,
+when the configuration has none, ``workspace``; ``parse_config`` then validates that mapping
+without reading anything. Every
 error is a :class:`~rnpid_verify.errors.ConfigError` whose message starts with the key path
 (``controller.K_p: ...``) and says what is allowed and what was given. Units are SI: metres,
 radians, seconds, newton-metres, kilograms.
@@ -42,13 +47,17 @@ from .errors import ConfigError
 
 __all__ = [
     "Config", "load_config", "parse_config", "parse_config_text", "read_config_text",
-    "config_sha256", "MAX_CONFIG_BYTES", "MAX_NESTING", "Interval",
-    "Kinematics", "Estimate", "Arm", "Task", "Workspace", "Shaping", "IntegralShaping",
+    "config_sha256", "MAX_CONFIG_BYTES", "MAX_NESTING", "Interval", "ConfigText",
+    "read_urdf_bytes", "MAX_URDF_BYTES",
+    "Kinematics", "Estimate", "Arm", "UrdfChain", "Task", "Workspace", "Shaping", "IntegralShaping",
     "Controller", "Verification", "Simulation", "LuGre", "Disturbance", "Noise", "Maps",
     "Report",
 ]
 
 MAX_CONFIG_BYTES = 1_000_000  # a hand-written arm description is a few kB
+# A URDF without meshes inlined: a humanoid's is a few hundred kB; no more is ever needed
+# to describe three links, and lxml reads 5 MB in a fraction of a second.
+MAX_URDF_BYTES = 5_000_000
 MAX_JOINTS = 6
 # Tables and lists inside one another: a valid config needs 4 (workspace.constraints.0.a)
 MAX_NESTING = 8
@@ -97,6 +106,10 @@ JACOBIAN_ERROR = Interval(0.0, 1e4, "m", open_below=True)  # p of (32); ‖J −
 MASS = Interval(0.0, 1e5, "kg", open_below=True)
 INERTIA = Interval(0.0, 1e5, "kg m^2")
 GRAVITY = Interval(-1e3, 1e3, "m/s^2")
+# A URDF link's centre of mass may lie behind its joint or off the line of the link; its
+# tip point is anywhere in the tip link's frame (as far as the links are long).
+COM_OFFSET = Interval(-100.0, 100.0, "m")
+TIP_OFFSET = Interval(-100.0, 100.0, "m")
 # Controller: gains up to 1e9 (the paper's are 1 to 30); τ̄ up to 1e7 N m, beyond any
 # joint actuator.
 GAIN = Interval(0.0, 1e9, open_below=True)        # scalar and diagonal gains
@@ -140,6 +153,7 @@ MAP_RESOLUTION = (2, 2000)
 # Text
 MAX_NAME_CHARS = 200
 MAX_DESCRIPTION_CHARS = 5000
+MAX_PATH_CHARS = 4096            # PATH_MAX of Linux
 
 
 # Field types: each checks its value and says what is allowed -------------------------
@@ -290,6 +304,57 @@ def pair_in(interval: Interval, what: str):
     return Annotated[Any, PlainValidator(check)]
 
 
+def _gravity(value):
+    """The gravity acceleration: 2 numbers in the task frame, or 3 in the frame of a URDF's
+    root link (which of the two the model needs is checked by :class:`Arm`)."""
+    allowed = (f"a list of 2 numbers in {GRAVITY} (the gravity acceleration in the task "
+               f"frame), or of 3 (x, y, z in the frame of the URDF's root link) with "
+               f"arm.model = \"urdf\"")
+    if not (isinstance(value, tuple) and len(value) in (2, 3)):
+        raise _invalid(allowed, value)
+    try:
+        return _numbers(value, GRAVITY)
+    except _NotAllowed as why:
+        raise _invalid(allowed, value, str(why)) from None
+
+
+GravityVector = Annotated[Any, PlainValidator(_gravity)]
+
+
+def _joint_signs(value, info: ValidationInfo):
+    n = _joints(info)
+    allowed = f"a list of {f'{n} ' if n else ''}signs, 1 or -1 (one per joint)"
+    if not (isinstance(value, tuple) and all(
+            isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
+            and v in (1, -1) for v in value)):
+        raise _invalid(allowed, value)
+    return tuple(int(v) for v in value)
+
+
+def _joint_limits(value, info: ValidationInfo):
+    n = _joints(info)
+    allowed = (f"a list of {f'{n} ' if n else ''}joint limits in {ANGLE}, or None where "
+               f"the URDF gives none (one per joint)")
+    if not isinstance(value, tuple):
+        raise _invalid(allowed, value)
+    try:
+        return tuple(None if v is None else _number(v, ANGLE) for v in value)
+    except _NotAllowed as why:
+        raise _invalid(allowed, value, str(why)) from None
+
+
+def _names(value):
+    allowed = "a list of URDF element names"
+    if not isinstance(value, tuple):
+        raise _invalid(allowed, value)
+    return tuple(_text(v, allowed, MAX_NAME_CHARS) for v in value)
+
+
+JointSigns = Annotated[Any, PlainValidator(_joint_signs)]
+JointLimits = Annotated[Any, PlainValidator(_joint_limits)]
+ElementNames = Annotated[Any, PlainValidator(_names)]
+
+
 def count_in(lo: int, hi: int):
     """An integer in [lo, hi]: never a boolean, a float (1e9) or a string."""
     allowed = f"an integer in [{lo}, {hi}]"
@@ -433,43 +498,117 @@ class Estimate(_Section):
         return self
 
 
+class UrdfChain(_Section):
+    """The planar arm a URDF reduces to (:func:`rnpid_verify.urdf.planar_chain`), written
+    into ``arm.chain`` when the configuration is read; never written by hand.
+
+    The task frame has its origin on the axis of the first joint and the unit axes ``u``,
+    ``v`` (in the frame of ``base_link``, with u × v = ``axis``, the first joint's axis).
+    Link i runs from joint i to joint i + 1 (the last to the tip point): ``lengths`` l_i [m]
+    and the angle θ_i = ``angle_offsets``_i + Σ_{k≤i} ``joint_signs``_k q_k [rad] of that
+    segment in the task frame, q_k being the URDF's joint positions; so the arm is the
+    ``relative``/``standard`` planar arm with these offsets and signs. Body i (the links that
+    joint i moves, fixed joints merged) has mass ``masses``_i [kg], its centre of mass
+    ``com``_i along and ``com_lateral``_i across the segment from joint i [m], and the moment
+    of inertia ``inertias``_i about the axis through its centre of mass [kg m^2].
+    ``gravity`` is the gravity acceleration in the task frame [m/s^2], ``q_lower`` /
+    ``q_upper`` the URDF's joint limits [rad] (None for a continuous joint).
+    """
+
+    robot: text_up_to(MAX_NAME_CHARS)
+    sha256: text_up_to(64)                           # of the URDF file's bytes
+    base_link: text_up_to(MAX_NAME_CHARS)
+    tip_link: text_up_to(MAX_NAME_CHARS)
+    joints: ElementNames                             # the revolute/continuous joints
+    links: ElementNames                              # the child link of each joint
+    axis: vector_in(Interval(-1.0, 1.0), "x, y, z in the frame of base_link", sized=False)
+    u: vector_in(Interval(-1.0, 1.0), "x, y, z in the frame of base_link", sized=False)
+    v: vector_in(Interval(-1.0, 1.0), "x, y, z in the frame of base_link", sized=False)
+    origin: vector_in(POSITION, "x, y, z in the frame of base_link", sized=False)
+    lengths: vector_in(LENGTH)                       # l_i [m]
+    angle_offsets: vector_in(ANGLE)                  # β_i [rad]
+    joint_signs: JointSigns                          # s_k
+    masses: vector_in(MASS)                          # m_i [kg]
+    com: vector_in(COM_OFFSET)                       # along segment i [m]
+    com_lateral: vector_in(COM_OFFSET)               # across segment i [m]
+    inertias: vector_in(INERTIA)                     # about the centre of mass [kg m^2]
+    gravity: pair_in(GRAVITY, "the gravity acceleration in the task frame")
+    q_lower: JointLimits                             # [rad]
+    q_upper: JointLimits                             # [rad]
+
+    @property
+    def limited(self) -> bool:
+        """Whether the URDF limits every joint (so that its limits can be Ω)."""
+        return None not in self.q_lower and None not in self.q_upper
+
+
 class Arm(_Section):
-    """Dynamics (3): either physical link parameters, or M(q) and g(q) as formulas in q1..qn.
+    """Dynamics (3): physical link parameters, M(q) and g(q) as formulas in q1..qn, or a
+    URDF file.
 
     With ``model = "matrices"`` the formulas may use q1..qn (and dq1..dqn in ``C_printed``).
     C(q, q̇) is always recomputed from the Christoffel symbols of M; a printed C is checked
-    against it and, with ``C_source = "printed"``, used instead.
+    against it and, with ``C_source = "printed"``, used instead. With ``model = "urdf"``,
+    ``urdf`` is the file (relative to the configuration's folder), ``base_link`` and
+    ``tip_link`` the ends of the chain (default: the root link and the single leaf below
+    it), ``tip_offset`` the end effector in the tip link's frame [m] (default its origin)
+    and ``gravity`` is given in the frame of the URDF's root link (default (0, 0, −9.81));
+    ``chain`` holds what the file reduces to (:class:`UrdfChain`).
     """
 
-    model: Literal["planar", "matrices"]
+    model: Literal["planar", "matrices", "urdf"]
     masses: vector_in(MASS) | None = None            # m_i [kg]
     com: vector_in(COM) | None = None                # centre of mass along link i [m]
     inertias: vector_in(INERTIA) | None = None       # I_i about the centre of mass [kg m^2]
-    gravity: pair_in(GRAVITY, "the gravity acceleration in the task frame") = (0.0, 9.8)
+    gravity: GravityVector = (0.0, 9.8)              # [m/s^2]; (0, 0, -9.81) for a URDF
     M: FormulaMatrix | None = None
     g: FormulaVector | None = None
     C_printed: FormulaMatrix | None = None
     C_source: Literal["christoffel", "printed"] = "christoffel"
+    urdf: text_up_to(MAX_PATH_CHARS) | None = None   # path of the URDF file
+    base_link: text_up_to(MAX_NAME_CHARS) | None = None
+    tip_link: text_up_to(MAX_NAME_CHARS) | None = None
+    tip_offset: vector_in(TIP_OFFSET, "x, y, z in the frame of arm.tip_link",
+                          sized=False) | None = None  # [m]
+    chain: UrdfChain | None = None
+
+    @model_validator(mode="before")
+    @classmethod
+    def _urdf_gravity(cls, data):
+        # A URDF's world has z up (ROS REP 103): its gravity is (0, 0, -9.81) by default.
+        if isinstance(data, dict) and data.get("model") == "urdf" and "gravity" not in data:
+            return {**data, "gravity": URDF_GRAVITY}
+        return data
 
     @model_validator(mode="after")
     def _parts_present(self):
-        if self.model == "planar":
-            for key in ("masses", "com", "inertias"):
-                if getattr(self, key) is None:
-                    raise _keyed(key, "required when arm.model = \"planar\"")
-            for key in ("M", "g"):
-                if getattr(self, key) is not None:
-                    raise _keyed(key, "only allowed when arm.model = \"matrices\"")
-        else:
-            for key in ("M", "g"):
-                if getattr(self, key) is None:
-                    raise _keyed(key, "required when arm.model = \"matrices\"")
-            for key in ("masses", "com", "inertias"):
-                if getattr(self, key) is not None:
-                    raise _keyed(key, "only allowed when arm.model = \"planar\"")
+        needs = {"planar": ("masses", "com", "inertias"), "matrices": ("M", "g"),
+                 "urdf": ("urdf",)}
+        allows = needs | {"urdf": ("urdf", "base_link", "tip_link", "tip_offset", "chain")}
+        for key in needs[self.model]:
+            if getattr(self, key) is None:
+                raise _keyed(key, f"required when arm.model = \"{self.model}\"")
+        for model, keys in allows.items():
+            for key in keys:
+                if model != self.model and getattr(self, key) is not None:
+                    raise _keyed(key, f"only allowed when arm.model = \"{model}\"")
+        if self.model == "urdf" and len(self.gravity) != 3:
+            raise _keyed("gravity", f"must be 3 numbers (x, y, z in the frame of the URDF's "
+                                    f"root link) with arm.model = \"urdf\"; got "
+                                    f"{_show(self.gravity)}")
+        if self.model != "urdf" and len(self.gravity) != 2:
+            raise _keyed("gravity", f"must be 2 numbers (the task frame) with arm.model = "
+                                    f"\"{self.model}\"; 3 are for arm.model = \"urdf\"; got "
+                                    f"{_show(self.gravity)}")
+        if self.tip_offset is not None and len(self.tip_offset) != 3:
+            raise _keyed("tip_offset", f"must be 3 numbers (x, y, z in the frame of "
+                                       f"arm.tip_link); got {_show(self.tip_offset)}")
         if self.C_source == "printed" and self.C_printed is None:
             raise _keyed("C_source", "\"printed\" needs arm.C_printed")
         return self
+
+
+URDF_GRAVITY = (0.0, 0.0, -9.81)   # [m/s^2] in a URDF's root frame, z up
 
 
 class Task(_Section):
@@ -708,6 +847,8 @@ class Config(_Section):
         for key in ("masses", "com", "inertias"):
             if getattr(self.arm, key) is not None:
                 _check_len(f"arm.{key}", getattr(self.arm, key), n)
+        if self.arm.model == "urdf":
+            _check_urdf_chain(self.arm.chain, self.kinematics)
         if self.arm.M is not None:
             _check_square("arm.M", self.arm.M, n)
             _check_len("arm.g", self.arm.g, n)
@@ -799,6 +940,27 @@ def gain_matrix(value, n: int, path: str) -> np.ndarray:
         raise ConfigError(f"matrix must be positive definite, got eigenvalue {eig.min():.6g}",
                           path)
     return mat
+
+
+def _check_urdf_chain(chain: UrdfChain | None, kinematics: Kinematics) -> None:
+    """A URDF arm carries the chain its file reduces to, and the kinematics are that
+    chain's (the loader writes both; a mapping that changed one of them is refused)."""
+    if chain is None:
+        raise ConfigError("required with arm.model = \"urdf\"; it is derived from arm.urdf "
+                          "when load_config or parse_config_text reads the configuration",
+                          "arm.chain")
+    n = len(chain.lengths)
+    for key in ("joints", "links", "angle_offsets", "joint_signs", "masses", "com",
+                "com_lateral", "inertias", "q_lower", "q_upper"):
+        _check_len(f"arm.chain.{key}", getattr(chain, key), n)
+    for key in ("axis", "u", "v", "origin"):
+        if len(getattr(chain, key)) != 3:
+            raise ConfigError("expected 3 entries (x, y, z)", f"arm.chain.{key}")
+    expected = {"lengths": chain.lengths, "angles": "relative", "convention": "standard"}
+    for key, value in expected.items():
+        if getattr(kinematics, key) != value:
+            raise ConfigError(f"must be {_show(value)}, as arm.urdf gives it (arm.chain); got "
+                              f"{_show(getattr(kinematics, key))}", f"kinematics.{key}")
 
 
 def _check_len(path: str, value, n: int) -> None:
@@ -925,47 +1087,131 @@ _FILE_KINDS = ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a named pipe (FIF
                (stat.S_ISSOCK, "a socket"))
 
 
-def _require_regular_file(path: Path, mode: int) -> None:
+def _require_regular_file(path: Path, mode: int, key: str = "") -> None:
     if not stat.S_ISREG(mode):
         kind = next((name for test, name in _FILE_KINDS if test(mode)), "not a regular file")
-        raise ConfigError(f"cannot read {path}: it is {kind}, not a regular file")
+        raise ConfigError(f"cannot read {path}: it is {kind}, not a regular file", key)
 
 
-def read_config_text(path: str | Path) -> str:
-    """Read a config file as UTF-8 text: a regular file of at most MAX_CONFIG_BYTES.
+def _read_regular_file(path: Path, limit: int, key: str = "") -> bytes:
+    """The bytes of a regular file of at most ``limit`` bytes; every refusal a ConfigError
+    (naming ``key`` when given).
 
     Pipes and devices are refused before reading (a FIFO or /dev/zero would block or never
     end); the file is opened non-blocking and checked again, in case it was swapped for a
     FIFO after the first check, and at most one byte beyond the limit is read."""
-    path = Path(path)
     try:
         info = path.stat()
     except OSError as exc:
-        raise ConfigError(f"cannot read {path}: {exc.strerror or exc}") from None
-    _require_regular_file(path, info.st_mode)
-    if info.st_size > MAX_CONFIG_BYTES:
-        raise ConfigError(f"{path} is {info.st_size} bytes; the limit is {MAX_CONFIG_BYTES}")
+        raise ConfigError(f"cannot read {path}: {exc.strerror or exc}", key) from None
+    _require_regular_file(path, info.st_mode, key)
+    if info.st_size > limit:
+        raise ConfigError(f"{path} is {info.st_size} bytes; the limit is {limit}", key)
     flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
     try:
         fd = os.open(path, flags)
         with os.fdopen(fd, "rb") as fh:
-            _require_regular_file(path, os.fstat(fh.fileno()).st_mode)
-            raw = fh.read(MAX_CONFIG_BYTES + 1)
+            _require_regular_file(path, os.fstat(fh.fileno()).st_mode, key)
+            raw = fh.read(limit + 1)
     except OSError as exc:
-        raise ConfigError(f"cannot read {path}: {exc.strerror or exc}") from None
-    if len(raw) > MAX_CONFIG_BYTES:
-        raise ConfigError(f"{path} is more than {MAX_CONFIG_BYTES} bytes; that is the limit")
+        raise ConfigError(f"cannot read {path}: {exc.strerror or exc}", key) from None
+    if len(raw) > limit:
+        raise ConfigError(f"{path} is more than {limit} bytes; that is the limit", key)
+    return raw
+
+
+class ConfigText(str):
+    """The text of a configuration file that knows the folder it was read from
+    (``folder``), so that :func:`parse_config_text` resolves a relative ``arm.urdf``
+    against it."""
+
+    folder: Path | None
+
+    def __new__(cls, text: str, folder: Path | None = None) -> ConfigText:
+        obj = super().__new__(cls, text)
+        obj.folder = folder
+        return obj
+
+
+def read_config_text(path: str | Path) -> ConfigText:
+    """Read a config file as UTF-8 text: a regular file of at most MAX_CONFIG_BYTES (see
+    :func:`_read_regular_file`). The text remembers the file's folder."""
+    path = Path(path)
+    raw = _read_regular_file(path, MAX_CONFIG_BYTES)
     try:
-        return raw.decode("utf-8")
+        return ConfigText(raw.decode("utf-8"), path.parent)
     except UnicodeDecodeError as exc:
         raise ConfigError(f"{path} is not UTF-8 text (byte {exc.start})") from None
 
 
-def parse_config_text(text: str, name: str = "the configuration") -> Config:
+def read_urdf_bytes(path: str | Path) -> bytes:
+    """Read a URDF file: a regular file of at most MAX_URDF_BYTES; refusals name
+    ``arm.urdf``."""
+    return _read_regular_file(Path(path), MAX_URDF_BYTES, "arm.urdf")
+
+
+class _ArmOnly(BaseModel):
+    """The [arm] table alone, validated before its URDF is read (messages keep the key
+    paths of :class:`Config`)."""
+
+    model_config = ConfigDict(extra="ignore", frozen=True)
+    arm: Arm
+
+
+def _with_urdf_chain(data: Any, folder: Path | None) -> Any:
+    """``data`` with its URDF read: for ``arm.model = "urdf"``, the file of ``arm.urdf``
+    (relative to ``folder``, else to the working directory) is reduced to ``arm.chain``, the
+    path made absolute, ``kinematics`` set to the chain's and, without a ``workspace``
+    table, Ω set to the box of the URDF's joint limits. Other configurations pass
+    unchanged."""
+    arm = data.get("arm") if isinstance(data, dict) else None
+    if not (isinstance(arm, dict) and arm.get("model") == "urdf"):
+        return data
+    from .urdf import planar_chain  # the URDF reader (lxml, yourdfpy) loads only for URDFs
+
+    if "chain" in arm:
+        raise ConfigError("is derived from arm.urdf when the file is read; remove it",
+                          "arm.chain")
+    if "kinematics" in data:
+        raise ConfigError("not allowed with arm.model = \"urdf\": the URDF gives the link "
+                          "lengths and the joint angles; remove the [kinematics] table",
+                          "kinematics")
+    try:
+        keys = _ArmOnly.model_validate(_tuples({"arm": arm})).arm
+    except ValidationError as exc:
+        raise _format_validation_error(exc) from None
+    except _KeyedError as exc:
+        raise ConfigError(exc.message, f"arm.{exc.path}") from None
+    path = Path(keys.urdf).expanduser()
+    path = ((folder or Path.cwd()) / path if not path.is_absolute() else path).resolve()
+    chain = planar_chain(read_urdf_bytes(path), base_link=keys.base_link,
+                         tip_link=keys.tip_link, tip_offset=keys.tip_offset or (0.0, 0.0, 0.0),
+                         gravity=keys.gravity)
+    out = dict(data)
+    out["arm"] = {**arm, "urdf": str(path), "chain": chain.model_dump(mode="python")}
+    out["kinematics"] = {"lengths": list(chain.lengths), "angles": "relative",
+                         "convention": "standard"}
+    if "workspace" not in data:
+        if not chain.limited:
+            joint = next(j for j, lo, hi in zip(chain.joints, chain.q_lower, chain.q_upper)
+                         if lo is None or hi is None)
+            raise ConfigError(f"required: joint {joint!r} of {path.name} has no limits (it is "
+                              f"continuous, or its limits lie beyond {ANGLE}), so the URDF "
+                              f"gives no box for Ω", "workspace")
+        out["workspace"] = {"q_lower": list(chain.q_lower), "q_upper": list(chain.q_upper)}
+    return out
+
+
+def parse_config_text(text: str, name: str = "the configuration", *,
+                      folder: str | Path | None = None) -> Config:
     """Parse TOML ``text`` (``name`` says where it came from in messages) and validate it.
 
+    A relative ``arm.urdf`` is resolved against ``folder``, by default the folder of a
+    :class:`ConfigText` (as :func:`read_config_text` returns), else the working directory.
     Every failure of the TOML reader is a ConfigError: a syntax error, nesting deep enough
     to exhaust its recursion, an integer beyond Python's int-string conversion limit."""
+    if folder is None:
+        folder = getattr(text, "folder", None)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -976,12 +1222,13 @@ def parse_config_text(text: str, name: str = "the configuration") -> Config:
     except ValueError:
         raise ConfigError(f"{name} holds an integer too long to read (at most "
                           f"{sys.get_int_max_str_digits()} digits)") from None
-    return parse_config(data)
+    return parse_config(_with_urdf_chain(data, Path(folder) if folder is not None else None))
 
 
 def load_config(path: str | Path) -> Config:
-    """Read, parse and validate a TOML configuration file."""
-    return parse_config_text(read_config_text(path), Path(path).name)
+    """Read, parse and validate a TOML configuration file (and the URDF it names)."""
+    return parse_config_text(read_config_text(path), Path(path).name,
+                             folder=Path(path).parent)
 
 
 def config_sha256(text: str) -> str:

@@ -6,8 +6,10 @@ selected. One home: the certificate, the README and the reports all list these.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from .certificate import Interpretation
-from .config import Config
+from .config import Config, UrdfChain
 
 __all__ = ["interpretations"]
 
@@ -135,4 +137,63 @@ def interpretations(config: Config) -> list[Interpretation]:
             "The paper says 'joint angle error Δq = 10°' without a sign.",
             config_key="estimate.orientation_offset_deg"),
     ]
+    if config.arm.model == "urdf":
+        out.extend(_urdf_readings(config))
+    return out
+
+
+def _axis_name(v) -> str:
+    """'x', '−z' for a coordinate axis, else the vector."""
+    for k, name in enumerate("xyz"):
+        if abs(abs(v[k]) - 1) < 1e-12:
+            return name if v[k] > 0 else f"−{name}"
+    return "(" + ", ".join(f"{x:.4g}" for x in v) + ")"
+
+
+def _numbers(values, digits: int = 6) -> str:
+    return "(" + ", ".join(f"{v:.{digits}g}" for v in values) + ")"
+
+
+def _urdf_readings(config: Config) -> list[Interpretation]:
+    """How a URDF became the planar arm the theorem is checked on, and where Ω came from."""
+    chain: UrdfChain = config.arm.chain
+    n = len(chain.joints)
+    terms = " + ".join(f"{'−' if s < 0 else ''}q{k + 1}" for k, s in enumerate(chain.joint_signs))
+    out = [
+        Interpretation(
+            "URDF arm", f"{chain.robot!r}: joints {', '.join(map(repr, chain.joints))} from "
+            f"link {chain.base_link!r} to {chain.tip_link!r} as a planar arm with link lengths "
+            f"{_numbers(chain.lengths)} m and angles θ_i = β_i + (the first i terms of "
+            f"{terms}), β = {_numbers(chain.angle_offsets, 4)} rad; masses "
+            f"{_numbers(chain.masses)} kg, centres of mass {_numbers(chain.com)} m along and "
+            f"{_numbers(chain.com_lateral)} m across the links, inertias "
+            f"{_numbers(chain.inertias)} kg·m² about them",
+            "The joint axes are parallel, so the arm moves in one plane; fixed joints are "
+            "merged into the links they join. M(q) and g(q) come from the <inertial> elements "
+            "(each moment about the joint axis, with the parallel-axis term to the centre of "
+            "mass of its link) by the same derivation as arm.model = \"planar\"; q are the "
+            f"URDF's joint positions. File {Path(config.arm.urdf).name}, SHA-256 "
+            f"{chain.sha256}.", config_key="arm.urdf"),
+        Interpretation(
+            "Task frame of the URDF arm",
+            f"x = (u, v{', θ_3' if n == 3 else ''}) with the origin on the axis of joint "
+            f"{chain.joints[0]!r}, u = {_axis_name(chain.u)} and v = {_axis_name(chain.v)} of "
+            f"link {chain.base_link!r}; gravity {_numbers(config.arm.gravity, 4)} m/s² of "
+            f"the root frame is {_numbers(chain.gravity, 4)} m/s² in (u, v)",
+            f"u is the base link's x axis in the plane of motion (its y axis when the joints "
+            f"turn about x) and u × v is the first joint's axis "
+            f"{_axis_name(chain.axis)}, so a positive joint angle turns the arm from u "
+            f"towards v; the component of gravity along the axes exerts no torque about them."
+            + (" θ_3 is the angle of the last link (from joint 3 to the tip) against u."
+               if n == 3 else ""), config_key="arm.base_link"),
+    ]
+    ws = config.workspace
+    if chain.limited and tuple(ws.q_lower) == tuple(chain.q_lower) \
+            and tuple(ws.q_upper) == tuple(chain.q_upper) and not ws.constraints:
+        out.append(Interpretation(
+            "Ω of the URDF arm", f"the box of the URDF's joint limits, q_lower = "
+            f"{_numbers(chain.q_lower, 4)}, q_upper = {_numbers(chain.q_upper, 4)} rad",
+            "The configuration has no [workspace]; the joint limits are the configurations "
+            "the file says the arm can reach. Every supremum of the theorem is taken over "
+            "them; a smaller Ω about q_e gives smaller constants.", config_key="workspace"))
     return out

@@ -4,6 +4,12 @@ Euler-Lagrange, g(q) from the potential energy, C(q, q̇) from the Christoffel s
 Conventions (see :class:`rnpid_verify.config.Kinematics`): the link angles θ_i are q_i
 ("absolute") or q_1 + ... + q_i ("relative"); with the paper's convention a link of angle θ
 points along (sin θ, cos θ), with the standard one along (cos θ, sin θ).
+
+An arm read from a URDF (:mod:`rnpid_verify.urdf`) adds two things the hand-written planar
+arms do not need: a constant offset β_i of each link angle (the direction of link i at
+q = 0) and a sign s_k = ±1 per joint (−1 for an axis opposite to the first joint's), so that
+θ_i = β_i + Σ_{k≤i} s_k q_k; and a centre of mass off the line of its link. Without them
+every function below builds the same expressions as before.
 """
 
 from __future__ import annotations
@@ -16,10 +22,18 @@ __all__ = ["link_angles", "link_points", "forward_kinematics", "jacobian", "plan
            "christoffel_C", "rotation"]
 
 
-def link_angles(q: Sequence[sp.Symbol], angles: str) -> list[sp.Expr]:
+def link_angles(q: Sequence[sp.Symbol], angles: str, offsets: Sequence[sp.Expr] | None = None,
+                signs: Sequence[int] | None = None) -> list[sp.Expr]:
+    """The angle θ_i of each link: q_i ("absolute") or q_1 + ... + q_i ("relative"), with
+    each joint's term multiplied by ``signs[k]`` and ``offsets[i]`` added (URDF arms)."""
+    terms = [q_k if signs is None else signs[k] * q_k for k, q_k in enumerate(q)]
     if angles == "absolute":
-        return list(q)
-    return [sum(q[: i + 1], sp.S.Zero) for i in range(len(q))]
+        thetas = terms
+    else:
+        thetas = [sum(terms[: i + 1], sp.S.Zero) for i in range(len(q))]
+    if offsets is not None:
+        thetas = [theta + offset for theta, offset in zip(thetas, offsets)]
+    return thetas
 
 
 def _direction(theta: sp.Expr, convention: str) -> sp.Matrix:
@@ -28,16 +42,27 @@ def _direction(theta: sp.Expr, convention: str) -> sp.Matrix:
     return sp.Matrix([sp.cos(theta), sp.sin(theta)])
 
 
+def _across(theta: sp.Expr, convention: str) -> sp.Matrix:
+    """The unit vector across a link of angle θ, towards increasing θ (d/dθ of its
+    direction)."""
+    if convention == "paper":
+        return sp.Matrix([sp.cos(theta), -sp.sin(theta)])
+    return sp.Matrix([-sp.sin(theta), sp.cos(theta)])
+
+
 def rotation(angle: sp.Expr) -> sp.Matrix:
     """Rotation of the task plane by ``angle`` (from +x towards +y)."""
     return sp.Matrix([[sp.cos(angle), -sp.sin(angle)], [sp.sin(angle), sp.cos(angle)]])
 
 
 def link_points(lengths: Sequence[sp.Expr], q: Sequence[sp.Symbol], angles: str,
-                convention: str, frame_rotation: sp.Expr = sp.S.Zero) -> sp.Matrix:
+                convention: str, frame_rotation: sp.Expr = sp.S.Zero,
+                offsets: Sequence[sp.Expr] | None = None,
+                signs: Sequence[int] | None = None) -> sp.Matrix:
     """The planar positions of the base, each joint and the tip, as the columns of a
-    2×(n+1) matrix (the tip is the last column)."""
-    thetas = link_angles(q, angles)
+    2×(n+1) matrix (the tip is the last column); ``offsets`` and ``signs`` as in
+    :func:`link_angles`."""
+    thetas = link_angles(q, angles, offsets, signs)
     points = [sp.zeros(2, 1)]
     for length, theta in zip(lengths, thetas):
         points.append(points[-1] + length * _direction(theta, convention))
@@ -47,13 +72,16 @@ def link_points(lengths: Sequence[sp.Expr], q: Sequence[sp.Symbol], angles: str,
 
 
 def forward_kinematics(lengths: Sequence[sp.Expr], q: Sequence[sp.Symbol], angles: str,
-                       convention: str, frame_rotation: sp.Expr = sp.S.Zero) -> sp.Matrix:
+                       convention: str, frame_rotation: sp.Expr = sp.S.Zero,
+                       offsets: Sequence[sp.Expr] | None = None,
+                       signs: Sequence[int] | None = None) -> sp.Matrix:
     """Task coordinates x(q): (x) for one link, (x, y) for two, (x, y, θ_n) for three.
 
-    ``frame_rotation`` rotates the measured position (Fig. 3(b)) and adds to θ_n.
+    ``frame_rotation`` rotates the measured position (Fig. 3(b)) and adds to θ_n;
+    ``offsets`` and ``signs`` as in :func:`link_angles`.
     """
-    thetas = link_angles(q, angles)
-    tip = link_points(lengths, q, angles, convention, frame_rotation)[:, -1]
+    thetas = link_angles(q, angles, offsets, signs)
+    tip = link_points(lengths, q, angles, convention, frame_rotation, offsets, signs)[:, -1]
     n = len(q)
     if n == 1:
         return sp.Matrix([tip[0]])
@@ -67,14 +95,16 @@ def jacobian(x: sp.Matrix, q: Sequence[sp.Symbol]) -> sp.Matrix:
     return x.jacobian(sp.Matrix(q))
 
 
-def planar_dynamics(lengths, masses, com, inertias, gravity, q, angles, convention):
+def planar_dynamics(lengths, masses, com, inertias, gravity, q, angles, convention,
+                    offsets=None, signs=None, com_lateral=None):
     """M(q) and g(q) of a planar arm of rigid links by Euler-Lagrange.
 
-    Link i has mass m_i at distance com_i along the link and inertia I_i about its centre
-    of mass; ``gravity`` is the gravity acceleration vector in the task frame. Returns
-    (M, g) with g = ∂P/∂q, P = -Σ m_i gravityᵀ r_ci.
+    Link i has mass m_i at distance com_i along the link (and ``com_lateral[i]`` across it,
+    towards increasing θ_i) and inertia I_i about its centre of mass; ``gravity`` is the
+    gravity acceleration vector in the task frame; ``offsets`` and ``signs`` as in
+    :func:`link_angles`. Returns (M, g) with g = ∂P/∂q, P = -Σ m_i gravityᵀ r_ci.
     """
-    thetas = link_angles(q, angles)
+    thetas = link_angles(q, angles, offsets, signs)
     qv = sp.Matrix(q)
     n = len(q)
     M = sp.zeros(n, n)
@@ -83,6 +113,8 @@ def planar_dynamics(lengths, masses, com, inertias, gravity, q, angles, conventi
     grav = sp.Matrix(gravity)
     for i in range(n):
         r_c = joint + com[i] * _direction(thetas[i], convention)
+        if com_lateral is not None and com_lateral[i] != 0:
+            r_c += com_lateral[i] * _across(thetas[i], convention)
         Jv = r_c.jacobian(qv)
         Jw = sp.Matrix([[sp.diff(thetas[i], qk) for qk in q]])
         M += masses[i] * Jv.T * Jv + inertias[i] * Jw.T * Jw

@@ -32,11 +32,13 @@ from .mechanics import (
     christoffel_C,
     forward_kinematics,
     jacobian,
+    link_angles,
     link_points,
     planar_dynamics,
 )
 
-__all__ = ["ArmModel", "ModelFunctions", "build_model", "joint_symbols", "exact"]
+__all__ = ["ArmModel", "ModelFunctions", "build_model", "joint_symbols", "exact",
+           "exact_angle"]
 
 
 def joint_symbols(n: int) -> tuple[tuple[sp.Symbol, ...], tuple[sp.Symbol, ...]]:
@@ -49,6 +51,20 @@ def joint_symbols(n: int) -> tuple[tuple[sp.Symbol, ...], tuple[sp.Symbol, ...]]
 def exact(value: float) -> sp.Rational:
     """The decimal a user wrote (0.8) as an exact rational (4/5), not its binary double."""
     return sp.Rational(repr(float(value)))
+
+
+# An angle within this of a multiple of π/12 (15°) is that multiple: the direction of a URDF
+# link at q = 0 comes from atan2 of rotated frames, -π/2 + 2e-16 for a link hanging down.
+ANGLE_SNAP = 1e-12
+
+
+def exact_angle(value: float) -> sp.Expr:
+    """A link's angle offset [rad] as an exact multiple of π/12 when it is one up to
+    rounding (so that cos(q - π/2) is sin(q)), else the exact rational of its double."""
+    k = round(value / (math.pi / 12))
+    if abs(value - k * math.pi / 12) < ANGLE_SNAP:
+        return sp.Rational(k, 12) * sp.pi
+    return exact(value)
 
 
 @dataclass(frozen=True)
@@ -93,6 +109,8 @@ class ArmModel:
     gravity: tuple[float, float] = (0.0, 9.8)
     angles: str = "absolute"
     convention: str = "paper"
+    angle_offsets: tuple[sp.Expr, ...] | None = None   # β_i of a URDF arm [rad]
+    joint_signs: tuple[int, ...] | None = None         # s_k of a URDF arm
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     @functools.cached_property
@@ -120,7 +138,8 @@ class ArmModel:
         standard convention)."""
         if "link_points" not in self._cache:
             lengths = [exact(v) for v in self.lengths]
-            P = link_points(lengths, self.q, self.angles, self.convention)
+            P = link_points(lengths, self.q, self.angles, self.convention,
+                            offsets=self.angle_offsets, signs=self.joint_signs)
             self._cache["link_points"] = to_numpy(list(self.q), P)
         return np.asarray(self._cache["link_points"](*np.asarray(q, float)), float).T
 
@@ -162,7 +181,13 @@ class ArmModel:
         """"positive"/"negative": the sign of sin(θ_2 − θ_1) (two or more links)."""
         if self.n < 2:
             return None
-        theta2_rel = q[1] - q[0] if self.angles == "absolute" else q[1]
+        if self.angle_offsets is None and self.joint_signs is None:
+            theta2_rel = q[1] - q[0] if self.angles == "absolute" else q[1]
+        else:
+            thetas = link_angles([float(v) for v in q[:2]], self.angles,
+                                 self.angle_offsets[:2] if self.angle_offsets else None,
+                                 self.joint_signs[:2] if self.joint_signs else None)
+            theta2_rel = float(thetas[1] - thetas[0])
         return "positive" if math.sin(theta2_rel) > 0 else "negative"
 
 
@@ -201,6 +226,18 @@ def _require_usable_planar_model(arm, M: sp.Matrix, g: sp.Matrix, q,
     """Refuse link parameters whose M(q) is singular (a last link with neither a
     centre-of-mass offset nor an inertia) or whose M or g overflows double precision."""
     n = len(q)
+    if arm.model == "urdf":
+        chain = arm.chain
+        if chain.com[-1] == chain.com_lateral[-1] == chain.inertias[-1] == 0:
+            raise ConfigError(f"link {chain.links[-1]!r} has its centre of mass on the axis of "
+                              f"joint {chain.joints[-1]!r} and no inertia about it, so M(q) "
+                              f"is singular", "arm.urdf")
+        what = "M(q) and g(q) from the <inertial> elements of arm.urdf"
+        values = require_real_finite(M, q, samples.q, ["arm.urdf"] * n * n, what)
+        require_real_finite(g, q, samples.q, ["arm.urdf"] * n, what)
+        require_positive_definite(values, samples.q, "arm.urdf",
+                                  "check the <inertial> elements of the moving links")
+        return
     if arm.com[-1] == 0 and arm.inertias[-1] == 0:
         # Joint n moves link n alone: without inertia about the joint, M's last column is 0.
         raise ConfigError("the last link has arm.com = 0 and arm.inertias = 0, so nothing "
@@ -261,10 +298,27 @@ def build_model(config: Config) -> ArmModel:
         Jhat_printed = _formula_matrix(est.jacobian_printed, names_q, "estimate.jacobian_printed")
         _checked_formulas(Jhat_printed, entry_keys("estimate.jacobian_printed", n, n), q,
                           samples.q)
+    offsets = signs = None
+    gravity = arm.gravity
     if arm.model == "planar":
         M, g = planar_dynamics(lengths, [exact(v) for v in arm.masses],
                                [exact(v) for v in arm.com], [exact(v) for v in arm.inertias],
                                [exact(v) for v in arm.gravity], q, kin.angles, kin.convention)
+        _require_usable_planar_model(arm, M, g, q, samples)
+        C_ch = christoffel_C(M, q, qd)
+    elif arm.model == "urdf":
+        # The URDF's planar arm (rnpid_verify.urdf): the planar model with the angle
+        # offsets and joint signs of the file, and centres of mass off the link lines.
+        chain = arm.chain
+        offsets = tuple(exact_angle(v) for v in chain.angle_offsets)
+        signs = tuple(chain.joint_signs)
+        gravity = chain.gravity
+        M, g = planar_dynamics(lengths, [exact(v) for v in chain.masses],
+                               [exact(v) for v in chain.com],
+                               [exact(v) for v in chain.inertias],
+                               [exact(v) for v in gravity], q, kin.angles, kin.convention,
+                               offsets=offsets, signs=signs,
+                               com_lateral=[exact(v) for v in chain.com_lateral])
         _require_usable_planar_model(arm, M, g, q, samples)
         C_ch = christoffel_C(M, q, qd)
     else:
@@ -272,16 +326,18 @@ def build_model(config: Config) -> ArmModel:
         C_ch = _christoffel_of_formulas(M, q, qd)
         require_real_finite(C_ch, list(q) + list(qd), samples.q_qd, ["arm.M"] * n * n,
                             "the Coriolis matrix C(q, q̇) from the derivatives of M(q)")
-    x = forward_kinematics(lengths, q, kin.angles, kin.convention)
+    x = forward_kinematics(lengths, q, kin.angles, kin.convention, offsets=offsets,
+                           signs=signs)
     J = jacobian(x, q)
     offset = exact(est.orientation_offset_deg) * sp.pi / 180
     x_hat = forward_kinematics([exact(v) for v in est.lengths], q, kin.angles, kin.convention,
-                               frame_rotation=offset)
+                               frame_rotation=offset, offsets=offsets, signs=signs)
     Jhat = jacobian(x_hat, q).applyfunc(sp.simplify)
     C = C_printed if arm.C_source == "printed" else C_ch
     used = Jhat_printed if est.jacobian_source == "printed" else Jhat
     return ArmModel(n=n, q=q, qd=qd, M=M, C=C, g=g, x=x, J=J, x_hat=x_hat, Jhat=used,
                     C_christoffel=C_ch, C_printed=C_printed, Jhat_printed=Jhat_printed,
                     Jhat_derived=Jhat,
-                    source=arm.model, lengths=tuple(kin.lengths), gravity=tuple(arm.gravity),
-                    angles=kin.angles, convention=kin.convention)
+                    source=arm.model, lengths=tuple(kin.lengths), gravity=tuple(gravity),
+                    angles=kin.angles, convention=kin.convention, angle_offsets=offsets,
+                    joint_signs=signs)
