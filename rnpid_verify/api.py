@@ -55,7 +55,7 @@ def _source(config: ConfigSource, config_text: str | None) -> tuple[Config, str]
     if config_text is not None:
         raise TypeError("config_text goes with a Config; a path's text is read from the file")
     text = read_config_text(config)
-    return parse_config_text(text, Path(config).name), text
+    return parse_config_text(text, Path(config).name, folder=Path(config).parent), text
 
 
 def run(config: ConfigSource, *, design: bool = True, simulate: bool = True,

@@ -270,7 +270,7 @@ def _main(args, state: dict) -> int:
     config_path = Path(args.config)
     try:
         text = read_config_text(config_path)
-        config = parse_config_text(text, config_path.name)
+        config = parse_config_text(text, config_path.name, folder=config_path.parent)
     except ConfigError as exc:
         print(f"rnpid-verify: bad configuration: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -47,7 +47,7 @@ from .errors import ConfigError
 
 __all__ = [
     "Config", "load_config", "parse_config", "parse_config_text", "read_config_text",
-    "config_sha256", "MAX_CONFIG_BYTES", "MAX_NESTING", "Interval", "ConfigText",
+    "config_sha256", "MAX_CONFIG_BYTES", "MAX_NESTING", "Interval",
     "read_urdf_bytes", "MAX_URDF_BYTES",
     "Kinematics", "Estimate", "Arm", "UrdfChain", "Task", "Workspace", "Shaping", "IntegralShaping",
     "Controller", "Verification", "Simulation", "LuGre", "Disturbance", "Noise", "Maps",
@@ -1120,26 +1120,13 @@ def _read_regular_file(path: Path, limit: int, key: str = "") -> bytes:
     return raw
 
 
-class ConfigText(str):
-    """The text of a configuration file that knows the folder it was read from
-    (``folder``), so that :func:`parse_config_text` resolves a relative ``arm.urdf``
-    against it."""
-
-    folder: Path | None
-
-    def __new__(cls, text: str, folder: Path | None = None) -> ConfigText:
-        obj = super().__new__(cls, text)
-        obj.folder = folder
-        return obj
-
-
-def read_config_text(path: str | Path) -> ConfigText:
+def read_config_text(path: str | Path) -> str:
     """Read a config file as UTF-8 text: a regular file of at most MAX_CONFIG_BYTES (see
-    :func:`_read_regular_file`). The text remembers the file's folder."""
+    :func:`_read_regular_file`)."""
     path = Path(path)
     raw = _read_regular_file(path, MAX_CONFIG_BYTES)
     try:
-        return ConfigText(raw.decode("utf-8"), path.parent)
+        return raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise ConfigError(f"{path} is not UTF-8 text (byte {exc.start})") from None
 
@@ -1206,12 +1193,10 @@ def parse_config_text(text: str, name: str = "the configuration", *,
                       folder: str | Path | None = None) -> Config:
     """Parse TOML ``text`` (``name`` says where it came from in messages) and validate it.
 
-    A relative ``arm.urdf`` is resolved against ``folder``, by default the folder of a
-    :class:`ConfigText` (as :func:`read_config_text` returns), else the working directory.
+    A relative ``arm.urdf`` is resolved against ``folder`` (the configuration file's folder;
+    by default the working directory).
     Every failure of the TOML reader is a ConfigError: a syntax error, nesting deep enough
     to exhaust its recursion, an integer beyond Python's int-string conversion limit."""
-    if folder is None:
-        folder = getattr(text, "folder", None)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
