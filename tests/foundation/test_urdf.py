@@ -316,12 +316,17 @@ def test_relative_paths_resolve_against_the_config_folder(tmp_path, monkeypatch)
     monkeypatch.chdir("/")
     expected = str((tmp_path / "robots" / "arm.urdf").resolve())
     assert load_config(cfg).arm.urdf == expected
-    # the CLI's path: read_config_text, then parse_config_text(text, name)
-    assert parse_config_text(read_config_text(cfg), cfg.name).arm.urdf == expected
-    # plain text: the working directory, or the folder given
+    # the CLI's and the API's path: read_config_text, then parse_config_text with the folder
+    assert parse_config_text(read_config_text(cfg), cfg.name,
+                             folder=cfg.parent).arm.urdf == expected
+    # text without a folder: the working directory
     with pytest.raises(ConfigError, match=r"^arm.urdf: cannot read /robots/arm.urdf"):
-        parse_config_text(cfg.read_text())
-    assert parse_config_text(cfg.read_text(), folder=tmp_path).arm.urdf == expected
+        parse_config_text(read_config_text(cfg))
+    # and the CLI run from another folder
+    from rnpid_verify.cli import main
+
+    assert main([str(cfg), "--out", str(tmp_path / "out"), "--quiet", "--no-sim", "--no-maps",
+                 "--no-audit", "--no-design", "--no-report"]) in (0, 1)
 
 
 def test_the_urdf_reader_loads_only_for_urdf_configs():
