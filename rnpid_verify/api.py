@@ -20,7 +20,6 @@ configuration from a path and giving the run its configuration text and hash.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import os
 from pathlib import Path
@@ -28,7 +27,7 @@ from typing import TYPE_CHECKING
 
 from . import pipeline
 from .certificate import Certificate
-from .config import Config, load_config, parse_config_text, read_config_text
+from .config import Config, config_sha256, load_config, parse_config_text, read_config_text
 from .pipeline import Progress, RunResult, with_audit, with_design, with_maps, with_simulations
 
 if TYPE_CHECKING:
@@ -90,9 +89,9 @@ def run(config: ConfigSource, *, design: bool = True, simulate: bool = True,
     config, text = _source(config, config_text)
     stages = pipeline.Stages(simulate=simulate, maps=maps, audit=audit, design=design,
                              scheduler=scheduler)
-    sha = hashlib.sha256(text.encode("utf-8")).hexdigest()
     # pipeline.run is looked up on the module, so that a caller may wrap it (benchmarks do)
-    result = pipeline.run(config, sha, progress=progress or _quiet, stages=stages)
+    result = pipeline.run(config, config_sha256(text), progress=progress or _quiet,
+                          stages=stages)
     return dataclasses.replace(result, config_text=text)
 
 
