@@ -40,10 +40,10 @@ from .branch_and_bound import (
     SupResult,
     _check_symbols,
     _close,
-    _gap,
-    _Incumbent,
+    _finish,
     _safe_bound,
     _safe_values,
+    _start,
 )
 from .enclosure import _MAX_TAYLOR_VERTICES, _NON_SMOOTH, SymmetricMatrixFunction
 from .interval import Interval
@@ -522,34 +522,8 @@ def maximize_batched(batch_upper_bound: Callable[[np.ndarray, np.ndarray], np.nd
     if int(box_budget) < 1 or int(samples) < 0 or int(batch) < 1:
         raise ValueError("maximize_batched: box_budget and batch must be >= 1 and "
                          "samples >= 0")
-    rng = np.random.default_rng(seed)
     box0 = region.box
-    d = box0.dim
-    best = _Incumbent(region)
-
-    parts = [box0.sample(int(samples), rng), box0.mid[None, :]]
-    if d <= 10:
-        parts.append(box0.vertices())
-    Z = np.vstack(parts)
-    Z = Z[region.feasible_mask(Z)]
-    if Z.shape[0]:
-        best.offer(Z, _safe_values(values, Z))
-
-    refined_from: list[np.ndarray | None] = [None]
-
-    def refine() -> None:
-        if local_refine is None or best.z is None or refined_from[0] is best.z:
-            return
-        refined_from[0] = best.z
-        try:
-            z = np.asarray(local_refine(best.z.copy()), dtype=float).reshape(-1)
-        except (ArithmeticError, ValueError, RuntimeError):
-            return
-        if z.shape == (d,) and np.all(np.isfinite(z)) and region.feasible_mask(z[None])[0]:
-            best.offer(z[None, :], _safe_values(values, z[None, :]))
-        refined_from[0] = best.z
-
-    refine()
+    best, refine = _start(values, region, samples, seed, local_refine)
 
     scale = np.where(box0.widths > 0, box0.widths, 1.0)
     cls0 = region.classify(box0)
@@ -644,26 +618,7 @@ def maximize_batched(batch_upper_bound: Callable[[np.ndarray, np.ndarray], np.nd
     flush()
     refine()
     upper = -heap[0][0] if heap else -math.inf
-    converged = (not heap) or _close(upper, best.value, rel_tol, abs_tol)
-    if converged and message != "converged" and heap:
-        message = "converged"
-    lower, rigorous = best.value, False
-    if point_lower is not None and best.z is not None:
-        pl = float(point_lower(best.z))
-        if math.isfinite(pl):
-            lower, rigorous = min(pl, best.value), True
-            converged = (not heap) or _close(upper, lower, rel_tol, abs_tol)
-            if not converged and message == "converged":
-                message = ("the float lower bound met the tolerance but its proven value "
-                           "does not")
-    if best.z is None:
-        message += "; no point of the region was found (lower = -inf)"
-    if upper == math.inf:
-        message += "; no finite rigorous upper bound"
-    return SupResult(upper=upper if upper < math.inf else None, lower=lower,
-                     witness=best.z, boxes=boxes, gap=_gap(upper, lower),
-                     converged=bool(converged and upper < math.inf), message=message,
-                     lower_rigorous=rigorous)
+    return _finish(upper, bool(heap), best, point_lower, boxes, message, rel_tol, abs_tol)
 
 
 def sup_lambda_max_batched(fn: SymmetricMatrixFunction, region: Region, *,

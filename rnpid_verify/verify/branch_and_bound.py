@@ -178,6 +178,67 @@ def _gap(upper: float, lower: float) -> float:
     return (upper - lower) / max(abs(upper), _TINY)
 
 
+def _start(values: Callable[[np.ndarray], np.ndarray], region: Region, samples: int,
+           seed: int, local_refine: Callable[[np.ndarray], np.ndarray] | None
+           ) -> tuple[_Incumbent, Callable[[], None]]:
+    """The incumbent of a search from ``samples`` uniform points of the region's box, its
+    centre and (d ≤ 10) its vertices, refined once; and the refinement, which runs the local
+    optimiser from the best point when that point is new."""
+    box0, d = region.box, region.box.dim
+    best = _Incumbent(region)
+    parts = [box0.sample(int(samples), np.random.default_rng(seed)), box0.mid[None, :]]
+    if d <= 10:
+        parts.append(box0.vertices())
+    Z = np.vstack(parts)
+    Z = Z[region.feasible_mask(Z)]
+    if Z.shape[0]:
+        best.offer(Z, _safe_values(values, Z))
+    refined_from: list[np.ndarray | None] = [None]
+
+    def refine() -> None:
+        if local_refine is None or best.z is None or refined_from[0] is best.z:
+            return
+        refined_from[0] = best.z
+        try:
+            z = np.asarray(local_refine(best.z.copy()), dtype=float).reshape(-1)
+        except (ArithmeticError, ValueError, RuntimeError):
+            return
+        if z.shape == (d,) and np.all(np.isfinite(z)) and region.feasible_mask(z[None])[0]:
+            best.offer(z[None, :], _safe_values(values, z[None, :]))
+        refined_from[0] = best.z
+
+    refine()
+    return best, refine
+
+
+def _finish(upper: float, open_boxes: bool, best: _Incumbent,
+            point_lower: Callable[[np.ndarray], float] | None, boxes: int, message: str,
+            rel_tol: float, abs_tol: float) -> SupResult:
+    """The result of a search whose largest open bound is ``upper``: the stopping test judged
+    again with the proven value at the witness (``point_lower``), and the messages."""
+    converged = (not open_boxes) or _close(upper, best.value, rel_tol, abs_tol)
+    if converged and message != "converged" and open_boxes:
+        message = "converged"
+    lower, rigorous = best.value, False
+    if point_lower is not None and best.z is not None:
+        pl = float(point_lower(best.z))
+        if math.isfinite(pl):
+            lower, rigorous = min(pl, best.value), True
+            # the stopping test used float values; re-judge it with the proven one
+            converged = (not open_boxes) or _close(upper, lower, rel_tol, abs_tol)
+            if not converged and message == "converged":
+                message = ("the float lower bound met the tolerance but its proven value "
+                           "does not")
+    if best.z is None:
+        message += "; no point of the region was found (lower = -inf)"
+    if upper == math.inf:
+        message += "; no finite rigorous upper bound"
+    return SupResult(upper=upper if upper < math.inf else None, lower=lower,
+                     witness=best.z, boxes=boxes, gap=_gap(upper, lower),
+                     converged=bool(converged and upper < math.inf), message=message,
+                     lower_rigorous=rigorous)
+
+
 def maximize(upper_bound: Callable[[Box], float],
              values: Callable[[np.ndarray], np.ndarray],
              region: Region, *,
@@ -239,35 +300,8 @@ def maximize(upper_bound: Callable[[Box], float],
         raise ValueError("maximize: rel_tol and abs_tol must be >= 0")
     if int(box_budget) < 1 or int(samples) < 0:
         raise ValueError("maximize: box_budget must be >= 1 and samples >= 0")
-    rng = np.random.default_rng(seed)
     box0 = region.box
-    d = box0.dim
-    best = _Incumbent(region)
-
-    parts = [box0.sample(int(samples), rng), box0.mid[None, :]]
-    if d <= 10:
-        parts.append(box0.vertices())
-    Z = np.vstack(parts)
-    Z = Z[region.feasible_mask(Z)]
-    if Z.shape[0]:
-        best.offer(Z, _safe_values(values, Z))
-
-    refined_from: list[np.ndarray | None] = [None]
-
-    def refine() -> None:
-        if local_refine is None or best.z is None or refined_from[0] is best.z:
-            return
-        start = best.z
-        refined_from[0] = start
-        try:
-            z = np.asarray(local_refine(start.copy()), dtype=float).reshape(-1)
-        except (ArithmeticError, ValueError, RuntimeError):
-            return
-        if z.shape == (d,) and np.all(np.isfinite(z)) and region.feasible_mask(z[None])[0]:
-            best.offer(z[None, :], _safe_values(values, z[None, :]))
-        refined_from[0] = best.z
-
-    refine()
+    best, refine = _start(values, region, samples, seed, local_refine)
 
     scale = np.where(box0.widths > 0, box0.widths, 1.0)
     cls0 = region.classify(box0)
@@ -347,27 +381,7 @@ def maximize(upper_bound: Callable[[Box], float],
         upper = -math.inf
     else:
         upper = min(-heap[0][0], cap)
-    converged = (not heap) or _close(upper, best.value, rel_tol, abs_tol)
-    if converged and message != "converged" and heap:
-        message = "converged"
-    lower, rigorous = best.value, False
-    if point_lower is not None and best.z is not None:
-        pl = float(point_lower(best.z))
-        if math.isfinite(pl):
-            lower, rigorous = min(pl, best.value), True
-            # the stopping test used float values; re-judge it with the proven one
-            converged = (not heap) or _close(upper, lower, rel_tol, abs_tol)
-            if not converged and message == "converged":
-                message = "the float lower bound met the tolerance but its proven value " \
-                          "does not"
-    if best.z is None:
-        message += "; no point of the region was found (lower = -inf)"
-    if upper == math.inf:
-        message += "; no finite rigorous upper bound"
-    return SupResult(upper=upper if upper < math.inf else None, lower=lower,
-                     witness=best.z, boxes=boxes, gap=_gap(upper, lower),
-                     converged=bool(converged and upper < math.inf), message=message,
-                     lower_rigorous=rigorous)
+    return _finish(upper, bool(heap), best, point_lower, boxes, message, rel_tol, abs_tol)
 
 
 def minimize(lower_bound: Callable[[Box], float],
