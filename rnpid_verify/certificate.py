@@ -166,6 +166,7 @@ class Certificate:
     remedies: tuple[dict[str, Any], ...] = ()
     remedies_note: str = ""
     sensitivity: dict[str, Any] = field(default_factory=dict)
+    closed_loop: dict[str, Any] | None = None
 
     def condition(self, condition_id: str) -> ConditionResult | None:
         """The condition with the stable id ``condition_id`` ("28", "33", ...), if any."""

@@ -150,6 +150,13 @@ ORIENTATION_STD = Interval(0.0, 360.0, "deg")
 Q0_SPREAD = Interval(0.0, 100.0, "rad")
 CAMPAIGN_RUNS = (0, 100_000)
 MAP_RESOLUTION = (2, 2000)
+# Closed-loop stability: the searched joint box, the region of attraction's velocity and
+# integrator bounds, the basin grid.
+STABILITY_ANGLE = Interval(-20.0, 20.0, "rad")
+STABILITY_SPEED = Interval(0.0, 1e3, "rad/s", open_below=True)
+STABILITY_INTEGRATOR = Interval(0.0, 1e6, open_below=True)
+BASIN_RESOLUTION = (2, 200)
+BASIN_TOLERANCE = Interval(0.0, 1e3, "m", open_below=True)
 # Text
 MAX_NAME_CHARS = 200
 MAX_DESCRIPTION_CHARS = 5000
@@ -804,6 +811,37 @@ class Maps(_Section):
         return self
 
 
+class Stability(_Section):
+    """The closed-loop stage, independent of Theorem 1 (rnpid_verify.stability).
+
+    ``joint_lower``/``joint_upper``: the joint box searched for resting points [rad]
+    (default one turn of every joint, [−π, π]); ``velocity_bound`` [rad/s] and
+    ``integrator_bound`` (|w − w_e| in the units of w) bound the region of attraction's
+    ellipsoid beside Ω; ``box_budget`` caps each branch and bound; ``basin_resolution``
+    starts per axis of the basin map, run for ``basin_t_final`` seconds; a start has
+    converged when its final task error is below ``basin_tolerance`` [m].
+    """
+
+    enabled: Flag = True
+    joint_lower: per_joint_in(STABILITY_ANGLE) = -math.pi
+    joint_upper: per_joint_in(STABILITY_ANGLE) = math.pi
+    velocity_bound: number_in(STABILITY_SPEED) = 2.0
+    integrator_bound: number_in(STABILITY_INTEGRATOR) = 1.0
+    box_budget: count_in(*BOX_BUDGET) = 20000
+    basin_resolution: count_in(*BASIN_RESOLUTION) = 21
+    basin_t_final: number_in(DURATION) = 20.0
+    basin_tolerance: number_in(BASIN_TOLERANCE) = 1e-3
+
+    @model_validator(mode="after")
+    def _ordered_box(self):
+        lo, hi = np.broadcast_arrays(np.asarray(self.joint_lower, float),
+                                     np.asarray(self.joint_upper, float))
+        if not np.all(lo < hi):
+            raise _keyed("joint_lower", f"every entry must be below stability.joint_upper "
+                                        f"({list(self.joint_upper)}); got {list(self.joint_lower)}")
+        return self
+
+
 class Report(_Section):
     title: text_up_to(MAX_NAME_CHARS) | None = None
     html: Flag = True
@@ -824,6 +862,7 @@ class Config(_Section):
     verify: Verification = Verification()
     simulation: Simulation = Simulation()
     maps: Maps = Maps()
+    stability: Stability = Stability()
     report: Report = Report()
 
     @classmethod

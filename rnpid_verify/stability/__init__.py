@@ -1,0 +1,172 @@
+"""What the closed loop actually does, independent of Theorem 1 and its proof.
+
+For the configured law on the certificate's model, without friction, disturbance or noise:
+
+1. every resting point over a joint box (:mod:`.resting`): equilibria (x̃ = 0) and rests
+   with drift (x̃ ≠ 0 while w runs off with s_I at its bound), each isolated by the Krawczyk
+   test, and a proof (or not) that there is no other;
+2. the local exponential stability of each (:mod:`.local`): a Lyapunov matrix proved in
+   ball arithmetic, the spectral abscissa enclosed, the slowest time constant;
+3. a rigorous region of attraction of each stable equilibrium in Ω (:mod:`.attraction`);
+4. an empirical basin map (:mod:`.basin`): where simulated starts over Ω go.
+
+None of it changes Theorem 1's verdict.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from ..config import Config
+from ..derivations.model import ArmModel
+from .result import (
+    BasinMap,
+    ClosedLoopResult,
+    LocalStability,
+    RegionOfAttraction,
+    RestingPoint,
+    RestKind,
+    StabilityStatus,
+)
+
+__all__ = ["analyse", "ClosedLoopResult", "RestingPoint", "LocalStability",
+           "RegionOfAttraction", "BasinMap", "StabilityStatus", "RestKind", "COVERED_LAWS"]
+
+COVERED_LAWS = ("rnpid", "rnpid_simplified", "rnpid_gravity")
+
+Progress = Callable[[float, str], None]
+
+
+def _quiet(fraction: float, message: str) -> None:
+    pass
+
+
+def analyse(config: Config, model: ArmModel, verification, *, executor=None,
+            progress: Progress = _quiet, basin: bool = True) -> ClosedLoopResult:
+    """The stability stage for ``config.controller.law`` (see the module's docstring)."""
+    from ..sim.closed_loop import PlantSwitches, build_closed_loop, initial_state
+    from ..sim.controllers import ControllerSpec
+    from .attraction import RoaDomain, region_of_attraction
+    from .field import loop_field
+    from .local import local_stability, state_point
+    from .resting import find_resting_points, in_region
+
+    st = config.stability
+    law = config.controller.law
+    lo = np.broadcast_to(np.asarray(config.vector(st.joint_lower), float), (model.n,))
+    hi = np.broadcast_to(np.asarray(config.vector(st.joint_upper), float), (model.n,))
+    box = (tuple(map(float, lo)), tuple(map(float, hi)))
+    if law not in COVERED_LAWS:
+        return ClosedLoopResult(law, box, (), False, 0,
+                                f"the stage covers the RN-PID laws {list(COVERED_LAWS)}, "
+                                f"not {law}")
+    seconds = {}
+    t0 = time.perf_counter()
+    spec = ControllerSpec.from_config(config, law)
+    field = loop_field(model, spec)
+    progress(0.0, f"resting points of {law} over the joint box")
+    search = find_resting_points(field, lo, hi, st.box_budget)
+    seconds["resting_points"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    region = verification.region
+    eq = verification.equilibrium
+    q_e = None if eq is None or not eq.balls else np.asarray(eq.center, float)
+    flat_zone = field.s_I.shape != "tanh"
+    points = []
+    for rest in search.rests:
+        state = state_point(field, rest.q_balls, rest.s_I, rest.drifting)
+        if state is None:
+            local = LocalStability(StabilityStatus.INCONCLUSIVE, "q, qd, w",
+                                   detail="the integrator state is not isolated here")
+        else:
+            local = local_stability(field, state, reduced_exact=flat_zone or not rest.drifting)
+        inside = in_region(region, rest.q_balls)
+        kind = RestKind.RESTING_WITH_DRIFT if rest.drifting else RestKind.EQUILIBRIUM
+        intended = kind is RestKind.EQUILIBRIUM and (
+            bool(np.max(np.abs(rest.q - q_e)) < 1e-6) if q_e is not None else inside is True)
+        w = [None] * model.n
+        if state is not None:
+            for b, i in enumerate(state.free):
+                w[i] = float(state.balls[2 * model.n + b].mid())
+        xt = [float(v.mid()) for v in rest.x_error]
+        points.append(dict(
+            rest=rest, state=state, record=RestingPoint(
+                kind=kind, q=tuple(map(float, rest.q)), w=tuple(w),
+                s_I=tuple(float(v.mid()) for v in rest.s_I),
+                drifting_axes=tuple(sorted(rest.drifting)), x_error=tuple(xt),
+                x_error_m=float(np.linalg.norm(xt)), intended=intended, in_workspace=inside,
+                enclosure_radius=max(float(b.rad()) for b in rest.q_balls),
+                local_stability=local)))
+    points.sort(key=lambda p: (not p["record"].intended, p["record"].kind != RestKind.EQUILIBRIUM,
+                               p["record"].x_error_m))
+    seconds["local_stability"] = time.perf_counter() - t0
+    progress(0.3, f"{len(points)} resting points; local stability decided")
+
+    t0 = time.perf_counter()
+    loop = build_closed_loop(model, config, law, PlantSwitches())
+    zeros = np.zeros(loop.nu)
+
+    def f_float(Z: np.ndarray) -> np.ndarray:
+        return np.asarray(loop.ode.map(Z.shape[1])(Z, np.tile(zeros[:, None], Z.shape[1])))
+
+    domain = RoaDomain(region=region, half_spaces=tuple(
+        (tuple(map(float, c.a)), float(c.b)) for c in config.workspace.constraints),
+        speed=st.velocity_bound, integrator=st.integrator_bound,
+        nonlinear=config.workspace.singularity_margin > 0)
+    z0 = initial_state(model, config, loop)[:3 * model.n]
+    records = []
+    for k, p in enumerate(points):
+        rec = p["record"]
+        roa = _roa_reason(rec)
+        if roa is None:
+            progress(0.3 + 0.3 * k / max(len(points), 1),
+                     f"region of attraction of the equilibrium at q = "
+                     f"{np.round(rec.q, 4).tolist()}")
+            roa = region_of_attraction(field, p["state"], rec.local_stability.P, domain,
+                                       f_float, st.box_budget, q0_state=z0,
+                                       seed=config.simulation.seed)
+        records.append(_with_roa(rec, roa))
+    seconds["region_of_attraction"] = time.perf_counter() - t0
+
+    basin_map = None
+    if basin and records:
+        t0 = time.perf_counter()
+        from .basin import basin_map as run_basin
+
+        progress(0.6, "basin map: simulated starts over Ω")
+        basin_map = run_basin(config, model, region, [np.asarray(r.q) for r in records],
+                              executor=executor,
+                              progress=lambda f, m: progress(0.6 + 0.4 * f, m))
+        seconds["basin"] = time.perf_counter() - t0
+    detail = "; ".join(search.notes[:5])
+    result = ClosedLoopResult(law, box, tuple(records), search.complete, search.boxes,
+                              detail, basin_map, seconds)
+    progress(1.0, f"{len(records)} resting points, search "
+                  f"{'complete' if search.complete else 'incomplete'}")
+    return result
+
+
+def _roa_reason(rec: RestingPoint) -> RegionOfAttraction | None:
+    """Why no region of attraction is sought for ``rec`` (None: seek one)."""
+    if rec.kind is not RestKind.EQUILIBRIUM:
+        return RegionOfAttraction(StabilityStatus.NOT_ATTEMPTED,
+                                  detail="a rest with drift: the integrator state runs off")
+    if rec.local_stability.status is not StabilityStatus.PROVED:
+        return RegionOfAttraction(StabilityStatus.NOT_ATTEMPTED,
+                                  detail="local stability is not proved")
+    if rec.in_workspace is not True:
+        return RegionOfAttraction(StabilityStatus.NOT_ATTEMPTED,
+                                  detail="the equilibrium is not inside Ω")
+    return None
+
+
+def _with_roa(rec: RestingPoint, roa: RegionOfAttraction) -> RestingPoint:
+    import dataclasses
+
+    return dataclasses.replace(rec, region_of_attraction=roa)
+
+
