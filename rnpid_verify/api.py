@@ -5,7 +5,7 @@
     config = load_config("examples/certified_two_link.toml")   # or Config.from_dict(mapping)
     cert = certify(config, design=False)                        # -> Certificate
     result = run(config, simulate=False, maps=False, audit=False)   # -> RunResult
-    result = with_simulations(result)    # also with_design, with_maps, with_audit
+    result = with_simulations(result)    # also with_stability, with_design, with_maps, with_audit
     files = report(result)               # -> ReportFiles: html, pdf, figures
 
 Every function takes objects and returns new ones (a :class:`RunResult` is frozen; the
@@ -28,13 +28,15 @@ from typing import TYPE_CHECKING
 from . import pipeline
 from .certificate import Certificate
 from .config import Config, config_sha256, load_config, parse_config_text, read_config_text
-from .pipeline import Progress, RunResult, with_audit, with_design, with_maps, with_simulations
+from .pipeline import (Progress, RunResult, with_audit, with_design, with_maps, with_simulations,
+                       with_stability)
 
 if TYPE_CHECKING:
     from .reports import ReportFiles
 
 __all__ = ["load_config", "Config", "Certificate", "RunResult", "run", "certify",
-           "with_simulations", "with_design", "with_maps", "with_audit", "report"]
+           "with_stability", "with_simulations", "with_design", "with_maps", "with_audit",
+           "report"]
 
 ConfigSource = Config | str | os.PathLike
 
@@ -58,7 +60,8 @@ def _source(config: ConfigSource, config_text: str | None) -> tuple[Config, str]
 
 
 def run(config: ConfigSource, *, design: bool = True, simulate: bool = True,
-        maps: bool = True, audit: bool = True, scheduler: str | None = None,
+        maps: bool = True, audit: bool = True, stability: bool = True,
+        scheduler: str | None = None,
         config_text: str | None = None, progress: Progress | None = None) -> RunResult:
     """The whole job of ``rnpid-verify CONFIG``, or the stages selected, as a RunResult.
 
@@ -67,10 +70,11 @@ def run(config: ConfigSource, *, design: bool = True, simulate: bool = True,
     config : Config or path
         The configuration, or the path of its TOML file (read with
         :func:`~rnpid_verify.config.load_config`'s checks).
-    design, simulate, maps, audit : bool
+    design, simulate, maps, audit, stability : bool
         Run the design answers (fixes, sensitivity, synthesis, remedies), the simulations
-        (and the Monte-Carlo campaign), the feasibility maps, the audit of the proof. The
-        derivation and the verification always run.
+        (and the Monte-Carlo campaign), the feasibility maps, the audit of the proof, the
+        closed loop's stability beyond Theorem 1. The derivation and the verification always
+        run.
     scheduler : str, optional
         Address of a Dask scheduler for the sweeps; default the cores of this machine.
     config_text : str, optional
@@ -88,7 +92,7 @@ def run(config: ConfigSource, *, design: bool = True, simulate: bool = True,
     """
     config, text = _source(config, config_text)
     stages = pipeline.Stages(simulate=simulate, maps=maps, audit=audit, design=design,
-                             scheduler=scheduler)
+                             scheduler=scheduler, stability=stability)
     # pipeline.run is looked up on the module, so that a caller may wrap it (benchmarks do)
     result = pipeline.run(config, config_sha256(text), progress=progress or _quiet,
                           stages=stages)
@@ -105,7 +109,7 @@ def certify(config: ConfigSource, *, design: bool = True, config_text: str | Non
     ``config_text`` and ``progress`` are as for :func:`run`.
     """
     return run(config, design=design, simulate=False, maps=False, audit=False,
-               config_text=config_text, progress=progress).certificate
+               stability=False, config_text=config_text, progress=progress).certificate
 
 
 def report(result: RunResult, *, pdf: bool | None = None) -> ReportFiles:
@@ -119,7 +123,8 @@ def report(result: RunResult, *, pdf: bool | None = None) -> ReportFiles:
                           certificate=result.certificate, verification=result.verification,
                           model=result.model, simulations=result.simulations,
                           claims=result.claims, maps=result.maps, synthesis=result.synthesis,
-                          tuning=result.tuning, audit=result.audit, timings=result.timings)
+                          tuning=result.tuning, audit=result.audit, timings=result.timings,
+                          stability=result.stability)
     return build_report(bundle, pdf=pdf)
 
 

@@ -49,6 +49,14 @@ BOX_SECONDS = 5e-4
 SUPREMA = 16                        # the constants and the conditions' searches
 SAMPLE_SECONDS = 2e-6
 MAP_SECONDS = 60.0                  # the per-value branch and bounds of a map
+# Stability: 3ⁿ modes of the resting-point search, each up to stability.box_budget boxes of
+# about 1 ms (n = 2; the ball evaluations grow as n³); the region of attraction's few
+# thousand boxes; basin runs of stability.basin_t_final each.
+REST_BOX_SECONDS = 1e-3
+REST_BOX_BYTES = 1e3
+ROA_SECONDS = 10.0
+BASIN_SECONDS_PER_SIMULATED_SECOND = 5e-3
+BASIN_BYTES_PER_RUN = 2e3
 MAP_SECONDS_PER_POINT = 3e-5
 
 
@@ -129,10 +137,32 @@ def _map_costs(config: Config, stages) -> list[Cost]:
                  f"two maps of {r} × {r} points")]
 
 
+def _stability_costs(config: Config, stages) -> list[Cost]:
+    st, n = config.stability, config.n
+    if not st.enabled or not (stages is None or stages.stability):
+        return []
+    from .stability import BASIN_T_FINAL_RANGE
+
+    modes = 3 ** n
+    runs = st.basin_resolution ** 2
+    t_basin = st.basin_t_final if st.basin_t_final is not None else BASIN_T_FINAL_RANGE[1]
+    return [
+        Cost("stability", "stability.box_budget", st.box_budget * REST_BOX_BYTES,
+             modes * st.box_budget * REST_BOX_SECONDS * (n / 2) ** 3 + ROA_SECONDS,
+             f"up to {_count(st.box_budget)} boxes in each of the {modes} modes of the "
+             f"resting-point search"),
+        Cost("stability", "stability.basin_resolution", runs * BASIN_BYTES_PER_RUN,
+             runs * t_basin * BASIN_SECONDS_PER_SIMULATED_SECOND,
+             f"a basin map of {st.basin_resolution} × {st.basin_resolution} simulated "
+             f"starts of up to {t_basin:g} s"),
+    ]
+
+
 def estimate(config: Config, stages=None) -> list[Cost]:
     """The costs of every stage that ``stages`` (a :class:`~rnpid_verify.pipeline.Stages`;
     None: all) will run."""
-    return _verify_costs(config) + _sim_costs(config, stages) + _map_costs(config, stages)
+    return (_verify_costs(config) + _stability_costs(config, stages)
+            + _sim_costs(config, stages) + _map_costs(config, stages))
 
 
 def check(config: Config, stages=None, *, max_bytes: float = DEFAULT_MAX_BYTES,
@@ -180,6 +210,8 @@ _RANGES = {
     "verify.multistart": (lambda c: 1, True, ""),
     "verify.box_budget": (lambda c: 1, True, ""),
     "maps.resolution": (lambda c: 2, True, "points per axis"),
+    "stability.box_budget": (lambda c: 1, True, ""),
+    "stability.basin_resolution": (lambda c: 2, True, "starts per axis"),
 }
 
 

@@ -67,6 +67,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("config", help="path to the TOML configuration (see examples/)")
     p.add_argument("--out", metavar="DIR", help="output folder (default rnpid-out/<stem>/)")
     p.add_argument("--quiet", action="store_true", help="print only the final summary")
+    p.add_argument("--no-stability", action="store_true",
+                   help="skip the closed loop's resting points, local stability, region of "
+                        "attraction and basin map")
     p.add_argument("--no-sim", action="store_true", help="skip the closed-loop simulations")
     p.add_argument("--no-design", action="store_true",
                    help="skip the fixes, sensitivity, gain synthesis and remedies")
@@ -281,7 +284,8 @@ def _main(args, state: dict) -> int:
     from .pipeline import Stages
 
     stages = Stages(simulate=not args.no_sim, maps=not args.no_maps, audit=not args.no_audit,
-                    design=not args.no_design, scheduler=args.scheduler)
+                    design=not args.no_design, scheduler=args.scheduler,
+                    stability=not args.no_stability)
     try:
         check(config, stages, max_bytes=args.max_memory, max_seconds=args.max_time)
     except ConfigError as exc:
@@ -364,6 +368,8 @@ def _summary(result, out_dir: Path, report=None) -> None:
         gaps = sum(f["status"] == "GAP" for f in a["findings"])
         print(f"audit of the proof: {gaps} gap(s), {len(a['counterexamples'])} "
               f"counterexample(s) to V̇ ≤ 0 or V > 0")
+    if cert.closed_loop is not None:
+        print(cert.closed_loop["summary"])
     print(f"written: {out_dir / 'certificate.json'}")
     if result.simulations:
         print(f"written: {out_dir / 'simulations'}/ (CSV, NPZ, summary.json)")

@@ -818,8 +818,9 @@ class Stability(_Section):
     (default one turn of every joint, [−π, π]); ``velocity_bound`` [rad/s] and
     ``integrator_bound`` (|w − w_e| in the units of w) bound the region of attraction's
     ellipsoid beside Ω; ``box_budget`` caps each branch and bound; ``basin_resolution``
-    starts per axis of the basin map, run for ``basin_t_final`` seconds; a start has
-    converged when its final task error is below ``basin_tolerance`` [m].
+    starts per axis of the basin map, run for ``basin_t_final`` seconds (None: five times
+    the slowest proved time constant, within [20, 600] s); a start has converged when its
+    final task error is below ``basin_tolerance`` [m].
     """
 
     enabled: Flag = True
@@ -829,7 +830,7 @@ class Stability(_Section):
     integrator_bound: number_in(STABILITY_INTEGRATOR) = 1.0
     box_budget: count_in(*BOX_BUDGET) = 20000
     basin_resolution: count_in(*BASIN_RESOLUTION) = 21
-    basin_t_final: number_in(DURATION) = 20.0
+    basin_t_final: number_in(DURATION) | None = None
     basin_tolerance: number_in(BASIN_TOLERANCE) = 1e-3
 
     @model_validator(mode="after")

@@ -28,8 +28,8 @@ from .interpretations import interpretations
 from .verify.certify import Verification, verify
 
 __all__ = ["RunResult", "DesignAnswers", "run", "versions", "Progress", "Stages",
-           "verdict_after_audit", "derive_and_verify", "with_simulations", "with_design",
-           "with_maps", "with_audit"]
+           "verdict_after_audit", "derive_and_verify", "with_stability", "with_simulations",
+           "with_design", "with_maps", "with_audit"]
 
 Progress = Callable[[str, float, str], None]
 
@@ -58,6 +58,7 @@ class Stages:
     audit: bool = True
     design: bool = True
     scheduler: str | None = None
+    stability: bool = True
 
 
 @dataclass(frozen=True, eq=False)
@@ -69,7 +70,9 @@ class RunResult:
     (None until :func:`with_design` ran), ``synthesis`` and ``tuning`` from
     :func:`with_design`; ``maps`` from :func:`with_maps`; ``audit`` from :func:`with_audit`.
     ``timings`` [s] per stage. ``config_text`` is the configuration as given (empty when the
-    caller did not give it); ``context`` the map context that design and maps share."""
+    caller did not give it); ``context`` the map context that design and maps share;
+    ``stability`` the closed loop's resting points, local stability, region of attraction
+    and basin map (:func:`with_stability`; independent of Theorem 1)."""
 
     config: Config
     model: ArmModel
@@ -88,6 +91,7 @@ class RunResult:
     checks: list = field(default_factory=list)
     design: DesignAnswers | None = None
     context: object = field(default=None, repr=False)
+    stability: object = None
 
 
 def _quiet(stage: str, fraction: float, message: str) -> None:
@@ -279,6 +283,25 @@ def derive_and_verify(config: Config, config_sha256: str,
                                 config_sha256=config_sha256, checks=checks))
 
 
+def with_stability(result: RunResult, *, progress: Progress = _quiet,
+                   scheduler: str | None = None) -> RunResult:
+    """``result`` with what the closed loop actually does (:mod:`rnpid_verify.stability`):
+    its resting points over the joint box, their local stability, a rigorous region of
+    attraction and the basin map (on the Dask cluster at ``scheduler`` or this machine's
+    cores). Theorem 1's verdict is unchanged; ``stability.enabled = false`` skips it."""
+    if not result.config.stability.enabled:
+        return result
+    from .stability import analyse
+
+    t0 = time.perf_counter()
+    with _executor(scheduler) as executor:
+        closed_loop = analyse(result.config, result.model, result.verification,
+                              executor=executor,
+                              progress=lambda f, m: progress("stability", f, m))
+    timings = result.timings | {"stability": time.perf_counter() - t0}
+    return _assembled(dataclasses.replace(result, stability=closed_loop, timings=timings))
+
+
 def with_simulations(result: RunResult, *, progress: Progress = _quiet,
                      scheduler: str | None = None) -> RunResult:
     """``result`` with Section 4's closed-loop runs (``simulation.schemes`` × scenarios), the
@@ -348,8 +371,10 @@ def with_audit(result: RunResult, *, progress: Progress = _quiet) -> RunResult:
 def run(config: Config, config_sha256: str, progress: Progress = _quiet,
         stages: Stages = Stages()) -> RunResult:
     """The whole job: derive and verify, then the stages ``stages`` selects, in this order:
-    simulations, design, maps, audit."""
+    stability, simulations, design, maps, audit."""
     result = derive_and_verify(config, config_sha256, progress)
+    if stages.stability:
+        result = with_stability(result, progress=progress, scheduler=stages.scheduler)
     if stages.simulate:
         result = with_simulations(result, progress=progress, scheduler=stages.scheduler)
     if stages.design:
@@ -395,6 +420,10 @@ def _certificate(result: RunResult) -> Certificate:
                     "seed": config.simulation.seed,
                     "equilibrium_q_e": None if ver.equilibrium is None else
                     [float(x) for x in ver.equilibrium.center]})
+    if result.stability is not None:
+        closed_loop = result.stability.to_json()
+        closed_loop["summary"] = explain.closed_loop_summary(closed_loop)
+        certificate = dataclasses.replace(certificate, closed_loop=closed_loop)
     if result.claims:
         certificate = dataclasses.replace(certificate, extras=certificate.extras | {
             "paper_claims": [dataclasses.asdict(c) for c in result.claims]})

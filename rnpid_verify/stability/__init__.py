@@ -17,11 +17,10 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..config import Config
-from ..derivations.model import ArmModel
 from .result import (
     BasinMap,
     ClosedLoopResult,
@@ -32,10 +31,18 @@ from .result import (
     StabilityStatus,
 )
 
-__all__ = ["analyse", "ClosedLoopResult", "RestingPoint", "LocalStability",
+if TYPE_CHECKING:
+    from ..config import Config
+    from ..derivations.model import ArmModel
+
+__all__ = ["analyse", "basin_duration", "ClosedLoopResult", "RestingPoint", "LocalStability",
            "RegionOfAttraction", "BasinMap", "StabilityStatus", "RestKind", "COVERED_LAWS"]
 
 COVERED_LAWS = ("rnpid", "rnpid_simplified", "rnpid_gravity")
+# The basin map's default duration: BASIN_TIME_CONSTANTS slowest time constants of the
+# intended equilibrium (or the slowest proved rest), within this range [s].
+BASIN_T_FINAL_RANGE = (20.0, 600.0)
+BASIN_TIME_CONSTANTS = 5.0
 
 Progress = Callable[[float, str], None]
 
@@ -137,8 +144,11 @@ def analyse(config: Config, model: ArmModel, verification, *, executor=None,
         t0 = time.perf_counter()
         from .basin import basin_map as run_basin
 
-        progress(0.6, "basin map: simulated starts over Ω")
-        basin_map = run_basin(config, model, region, [np.asarray(r.q) for r in records],
+        t_basin = basin_duration(st.basin_t_final, records)
+        progress(0.6, f"basin map: simulated starts over Ω, {t_basin:.4g} s each")
+        cfg = config.model_copy(update={"stability": st.model_copy(
+            update={"basin_t_final": t_basin})})
+        basin_map = run_basin(cfg, model, region, [np.asarray(r.q) for r in records],
                               executor=executor,
                               progress=lambda f, m: progress(0.6 + 0.4 * f, m))
         seconds["basin"] = time.perf_counter() - t0
@@ -148,6 +158,22 @@ def analyse(config: Config, model: ArmModel, verification, *, executor=None,
     progress(1.0, f"{len(records)} resting points, search "
                   f"{'complete' if search.complete else 'incomplete'}")
     return result
+
+
+def basin_duration(configured: float | None, records) -> float:
+    """``stability.basin_t_final``, or by default five slowest time constants of the
+    intended equilibrium (else of the slowest proved rest), within BASIN_T_FINAL_RANGE."""
+    if configured is not None:
+        return float(configured)
+    lo, hi = BASIN_T_FINAL_RANGE
+    proved = [r for r in records if r.local_stability.status is StabilityStatus.PROVED
+              and r.local_stability.slowest_time_constant_s is not None]
+    intended = [r for r in proved if r.intended]
+    pool = intended or proved
+    if not pool:
+        return lo
+    tau = max(r.local_stability.slowest_time_constant_s for r in pool)
+    return float(min(hi, max(lo, BASIN_TIME_CONSTANTS * tau)))
 
 
 def _roa_reason(rec: RestingPoint) -> RegionOfAttraction | None:

@@ -57,6 +57,7 @@ from ..sim.integrators import integrate_continuous
 from ..sim.result import SimStatus
 from ..sim.simulate import output_grid
 from ..verify.boxes import Region
+from .result import START_OUTSIDE as START_OUTSIDE_CODE
 from .result import BasinMap
 
 __all__ = ["BasinOutcome", "basin_map", "basin_csv", "basin_starts", "start_outcome",
@@ -103,7 +104,7 @@ class BasinOutcome(enum.IntEnum):
 
     NOT_SETTLED = -1
     FAILED = -2
-    START_OUTSIDE = -3
+    START_OUTSIDE = START_OUTSIDE_CODE       # defined with BasinMap
 
 
 @dataclass(frozen=True, eq=False)
@@ -286,6 +287,9 @@ def basin_map(config: Config, model: ArmModel, region: Region,
                              f"got {r.tolist()}")
     say = progress or (lambda fraction, message: None)
     st = config.stability
+    if st.basin_t_final is None:
+        raise ValueError("basin map: stability.basin_t_final is not set (the stage sets it "
+                         "from the proved time constants, see stability.basin_duration)")
     t_final, tolerance = float(st.basin_t_final), float(st.basin_tolerance)
     dt_output = basin_output_step(t_final)
     t_out = output_grid(t_final, dt_output)

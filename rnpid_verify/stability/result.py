@@ -11,6 +11,9 @@ __all__ = ["StabilityStatus", "RestKind", "LocalStability", "RegionOfAttraction"
            "RestingPoint", "BasinMap", "ClosedLoopResult"]
 
 
+START_OUTSIDE = -3      # BasinMap.outcome of a grid point outside Ω
+
+
 class StabilityStatus(StrEnum):
     PROVED = "PROVED"
     REFUTED = "REFUTED"
@@ -92,8 +95,9 @@ class BasinMap:
 
     ``outcome[i][j]`` for start (q_axes[0] = values[0][i], q_axes[1] = values[1][j]):
     the index of the resting point it converged to, −1 for not settled, −2 for a failed
-    run; ``final_error`` [m]; ``left_workspace`` whether it left Ω; ``time_in_workspace``
-    the fraction of the run spent in Ω."""
+    run, −3 for a grid point outside Ω (not simulated); ``final_error`` [m];
+    ``left_workspace`` whether it left Ω; ``time_in_workspace`` the fraction of the run
+    spent in Ω. The fractions count the simulated starts only."""
 
     axes: tuple[int, int]
     values: tuple[tuple[float, ...], tuple[float, ...]]
@@ -109,16 +113,20 @@ class BasinMap:
     def grid(self) -> tuple[int, int]:
         return (len(self.values[0]), len(self.values[1]))
 
+    def _simulated(self):
+        return [(o, left) for orow, lrow in zip(self.outcome, self.left_workspace)
+                for o, left in zip(orow, lrow) if o != START_OUTSIDE]
+
     @property
     def fraction_converged(self) -> float:
-        """The share of starts that converged to the intended resting point (index 0)."""
-        flat = [o for row in self.outcome for o in row]
-        return sum(o == 0 for o in flat) / len(flat)
+        """The share of simulated starts that reached the intended resting point (index 0)."""
+        runs = self._simulated()
+        return sum(o == 0 for o, _ in runs) / len(runs) if runs else 0.0
 
     @property
     def fraction_left_workspace(self) -> float:
-        flat = [v for row in self.left_workspace for v in row]
-        return sum(flat) / len(flat)
+        runs = self._simulated()
+        return sum(bool(left) for _, left in runs) / len(runs) if runs else 0.0
 
     def summary(self) -> dict[str, Any]:
         return {"grid": list(self.grid), "axes": list(self.axes),

@@ -147,8 +147,6 @@ def test_every_start_in_omega_reaches_q_e_after_600_s(certified_map):
     np.testing.assert_array_equal(share[simulated], 1.0)
 
 
-@pytest.mark.xfail(reason="BasinMap's fractions still count the starts outside Ω "
-                          "(stability/result.py)", strict=False)
 def test_the_fractions_are_direct_counts_over_the_simulated_starts(certified_map):
     b, _ = certified_map
     outcome, _, left, _ = _arrays(b)
