@@ -828,7 +828,7 @@ class Stability(_Section):
     joint_upper: per_joint_in(STABILITY_ANGLE) = math.pi
     velocity_bound: number_in(STABILITY_SPEED) = 2.0
     integrator_bound: number_in(STABILITY_INTEGRATOR) = 1.0
-    box_budget: count_in(*BOX_BUDGET) = 20000
+    box_budget: count_in(*BOX_BUDGET) = 5000
     basin_resolution: count_in(*BASIN_RESOLUTION) = 21
     basin_t_final: number_in(DURATION) | None = None
     basin_tolerance: number_in(BASIN_TOLERANCE) = 1e-3

@@ -17,6 +17,7 @@ Jacobian in (q, q̇, w_N).
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -179,7 +180,9 @@ def lyapunov_matrix(A: np.ndarray, abscissa) -> np.ndarray | None:
             lmi = A.T @ P + P @ A + 2 * gamma * P
             prob = cp.Problem(cp.Minimize(kappa), [P >> np.eye(d), P << kappa * np.eye(d),
                                                     s * (lmi + lmi.T) / 2 << 0])
-            prob.solve(solver=cp.CLARABEL)
+            with warnings.catch_warnings():     # an inaccurate P is re-checked below
+                warnings.simplefilter("ignore")
+                prob.solve(solver=cp.CLARABEL)
             if P.value is not None and prob.status in ("optimal", "optimal_inaccurate"):
                 candidates.append(P.value)
         except Exception:       # noqa: BLE001 - any solver failure falls back to Lyapunov
