@@ -69,7 +69,7 @@ def analyse(config: Config, model: ArmModel, verification, *, executor=None,
     if law not in COVERED_LAWS:
         return ClosedLoopResult(law, box, (), False, 0,
                                 f"the stage covers the RN-PID laws {list(COVERED_LAWS)}, "
-                                f"not {law}")
+                                f"not {law}", covered=False)
     seconds = {}
     t0 = time.perf_counter()
     spec = ControllerSpec.from_config(config, law)

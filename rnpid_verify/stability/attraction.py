@@ -31,7 +31,7 @@ import numpy as np
 from flint import arb, arb_mat
 
 from ..verify.boxes import Box, Classification, Region
-from ..verify.rigorous_linalg import lambda_max_upper
+from ..verify.rigorous_linalg import float_upper, lambda_max_upper
 from .field import LoopField, ball
 from .local import StatePoint
 from .result import RegionOfAttraction, StabilityStatus
@@ -212,15 +212,27 @@ def _semi_axes(field: LoopField, point: StatePoint, L: np.ndarray, c: float) -> 
 
 
 def _single_box(field, point, ze_b, LTb, Tb, c: float) -> bool:
-    R = math.sqrt(c)
-    return _mean_value_negative(field, point, ze_b, LTb, Tb, [(-R, R)] * len(ze_b))
+    """The mean-value test on the whole ball ‖y‖² ≤ c at once. The ball's image in z is
+    enclosed by its bounding box z_e ± √c‖row_k(L⁻ᵀ)‖₂ (exact for a ball, where the box
+    [−√c, √c]^d would give ‖row_k‖₁ and its corners), and the ball is convex with 0 in
+    it, so every segment from z_e stays in that box."""
+    d = len(ze_b)
+    R = arb(c).sqrt()
+    Z0 = []
+    for k in range(d):
+        norm = sum((Tb[k, j] * Tb[k, j] for j in range(d)), arb(0)).sqrt()
+        reach = float_upper(R * norm)
+        Z0.append(ze_b[k] + ball(-reach, reach))
+    J = field.enclose(Z0, point.free, point.held).J
+    S = LTb * J * Tb
+    return negative_definite(S + S.transpose())
 
 
 def _prove(field, point, ze_b, LTb, Tb, T, L, c, domain, f_float, budget):
     """(proved, boxes used, level of a point where V̇ ≥ 0 or None)."""
     n = field.n
     d = len(ze_b)
-    R = math.sqrt(c)
+    R = float_upper(arb(c).sqrt())
     stack = [[(-R, R)] * d]
     boxes = 0
     while stack:

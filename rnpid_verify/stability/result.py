@@ -151,6 +151,7 @@ class ClosedLoopResult:
     search_detail: str = ""
     basin: BasinMap | None = None
     seconds: dict[str, float] = field(default_factory=dict)
+    covered: bool = True        # False: the configured law is not one the stage analyses
 
     @property
     def intended(self) -> RestingPoint | None:
@@ -170,7 +171,7 @@ class ClosedLoopResult:
             return d
 
         return jsonable({
-            "law": self.law, "independent_of_theorem_1": True,
+            "law": self.law, "covered": self.covered, "independent_of_theorem_1": True,
             "joint_box": {"lower": self.joint_box[0], "upper": self.joint_box[1]},
             "equilibria": [point(e) for e in self.equilibria],
             "equilibria_complete": self.equilibria_complete,
