@@ -43,7 +43,7 @@ SINGLE_BOX_DECADES = 30  # levels tried in one box: down to 1e-30 of the largest
 SINGLE_BOX_STEPS = 24    # bisection steps in log c for the one-box level
 GROWTH = 2.0             # each branch and bound tries this multiple of the proved level
 ATTEMPTS = 2             # branch-and-bound attempts
-GROWTH_BOXES = 2000      # boxes shared by those attempts (6-D boxes grow as (1/width)^5)
+GROWTH_BOXES = 1000      # boxes shared by those attempts (6-D boxes grow as (1/width)^5)
 MIN_WIDTH = 1e-4         # smallest box half-width, relative to the ball's radius
 TOLERANCE = 0.05         # the bisection stops when the proved level is this close
 

@@ -33,7 +33,8 @@ CONSTANT_FREE = {"controller.K_p", "controller.K_I", "controller.alpha", "contro
 
 def _run(name: str):
     config = parse_config(load_example_dict(name))
-    stages = pipeline.Stages(simulate=False, maps=False, audit=False, design=True)
+    stages = pipeline.Stages(simulate=False, maps=False, audit=False, design=True,
+                             stability=False)
     return pipeline.run(config, "test", stages=stages)
 
 

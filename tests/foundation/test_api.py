@@ -23,7 +23,8 @@ from tests.conftest import EXAMPLES, ROOT, load_example_dict
 
 CERTIFIED = EXAMPLES / "certified_two_link.toml"
 VIOLATED = EXAMPLES / "violated_two_link.toml"
-ONLY_VERIFY = {"design": False, "simulate": False, "maps": False, "audit": False}
+ONLY_VERIFY = {"design": False, "simulate": False, "maps": False, "audit": False,
+               "stability": False}
 
 
 def readme_example() -> str:
@@ -267,7 +268,7 @@ def test_stages_added_one_by_one_make_the_whole_run(certified_run):
     """with_simulations then with_audit give the certificate of one run with both stages
     (timings apart: the stages' ``timings_s`` and the ``seconds`` of each search)."""
     staged = rv.with_audit(rv.with_simulations(certified_run))
-    whole = rv.run(CERTIFIED, design=False, maps=False)
+    whole = rv.run(CERTIFIED, design=False, maps=False, stability=False)
 
     def untimed(value):
         if isinstance(value, dict):

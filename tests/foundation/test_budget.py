@@ -117,9 +117,25 @@ def test_skipped_stages_cost_nothing():
     from rnpid_verify.pipeline import Stages
 
     config = _config({"simulation": {"dt_output": 1e-7}, "maps": {"resolution": 2000}})
-    costs = estimate(config, Stages(simulate=False, maps=False))
+    costs = estimate(config, Stages(simulate=False, maps=False, stability=False))
     assert {c.stage for c in costs} == {"verify"}
-    check(config, Stages(simulate=False, maps=False))
+    check(config, Stages(simulate=False, maps=False, stability=False))
+    assert {c.stage for c in estimate(config, Stages(simulate=False, maps=False))} == {
+        "verify", "stability"}
+
+
+def test_the_stability_estimate_grows_with_its_budget_and_basin():
+    small = _config({"stability": {"box_budget": 1000, "basin_resolution": 5}})
+    large = _config({"stability": {"box_budget": 100000, "basin_resolution": 50}})
+
+    def cost(config, key):
+        return next(c for c in estimate(config) if c.key == key)
+
+    for key in ("stability.box_budget", "stability.basin_resolution"):
+        assert cost(large, key).seconds > 10 * cost(small, key).seconds
+    with pytest.raises(ConfigError, match=r"stability\.box_budget") as info:
+        check(_config({"stability": {"box_budget": 10_000_000}}))
+    assert "allowed: at most" in str(info.value)
 
 
 def test_the_estimate_grows_with_what_drives_it():

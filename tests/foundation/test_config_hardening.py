@@ -338,7 +338,8 @@ def certified_run():
     config = load_config(CERTIFIED)
     config = config.model_copy(update={"verify": config.verify.model_copy(
         update={"relative_tolerance": 0.5, "box_budget": 100, "multistart": 2})})
-    stages = pipeline.Stages(simulate=False, maps=False, audit=False, design=False)
+    stages = pipeline.Stages(simulate=False, maps=False, audit=False, design=False,
+                             stability=False)
     return pipeline.run(config, config_sha256(CERTIFIED.read_text()), stages=stages)
 
 
