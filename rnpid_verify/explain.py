@@ -17,7 +17,7 @@ __all__ = ["SYMBOLS", "symbol", "fmt", "summary", "condition_line", "best_fix", 
            "fix_none", "fix_unbounded", "fix_found", "integral_fix", "torque_fix", "p32_fix",
            "fix_no_constants", "fix_not_searched", "workspace_fix", "no_workspace",
            "CONDITIONS_HEADER", "conditions_cells", "conditions_table", "runs_line",
-           "decay_line", "simulation_headline"]
+           "decay_line", "simulation_headline", "closed_loop_summary"]
 
 # How the parameters of a fix are written in prose.
 SYMBOLS = {"controller.K_p": "K_p", "controller.K_v": "K_v", "controller.K_I": "K_I",
@@ -356,3 +356,58 @@ def simulation_headline(claims, runs, label) -> list[str]:
         share = _span([f.fraction_in_workspace for f in facts], "%", 2, 100)
         out.append(f"Share of the time inside Ω: {share} over the {len(facts)} runs.")
     return out
+
+
+# --- the closed loop beyond Theorem 1 -----------------------------------------------------------
+def closed_loop_summary(closed_loop: dict) -> str:
+    """The closed-loop stage in one sentence (page 1 of the report, the CLI's summary), from
+    ``certificate.closed_loop``: local stability at x_d and whether a proved region of
+    attraction contains q(0) (or that x_d has no equilibrium), how many other resting points
+    there are, whether the search for them was exhaustive and how many of them are proved
+    locally stable, and the share of the basin map's simulated starts that reach x_d. The
+    stage is independent of Theorem 1, and the sentence says so."""
+    points = list(closed_loop.get("equilibria") or [])
+    complete = bool(closed_loop.get("equilibria_complete"))
+    intended = next((e for e in points if e.get("intended")), None)
+    parts = []
+    if intended is None:
+        parts.append("x_d cannot be held: there is no equilibrium at x_d in the searched joint "
+                     "box (proved)" if complete else
+                     "no equilibrium at x_d was found (the search is not exhaustive)")
+    else:
+        status = (intended.get("local_stability") or {}).get("status")
+        parts.append({"PROVED": "locally exponentially stable at x_d (proved)",
+                      "REFUTED": "not locally exponentially stable at x_d (proved)",
+                      "NOT_ATTEMPTED": "local stability at x_d not examined"}.get(
+            status, "local exponential stability at x_d not decided"))
+        roa = intended.get("region_of_attraction") or {}
+        if roa.get("status") != "PROVED":
+            parts.append("a region of attraction containing q(0) is not proved")
+        elif roa.get("contains_q0"):
+            parts.append("a region of attraction containing q(0) is proved")
+        else:
+            parts.append("a region of attraction is proved, but it does not contain q(0)")
+    others = [e for e in points if e is not intended]
+    noun = "resting point" if len(others) == 1 else "resting points"
+    if not others:
+        parts.append("no other resting point in the searched joint box (proved)" if complete
+                     else "no other resting point found (the search is not exhaustive)")
+    else:
+        text = (f"{len(others)} other {noun} in the searched joint box and no more (proved)"
+                if complete else f"{len(others)} other {noun} found (the search is not "
+                                 f"exhaustive)")
+        stable = [e for e in others
+                  if (e.get("local_stability") or {}).get("status") == "PROVED"]
+        if stable:
+            text += (", locally exponentially stable (proved)" if len(others) == 1 else
+                     f", {len(stable)} of them locally exponentially stable (proved)")
+            if intended is None:
+                nearest = fmt(min(e["x_error_m"] for e in stable))
+                text += (f" at ‖x̃‖ = {nearest} m" if len(stable) == 1 else
+                         f", the closest to x_d at ‖x̃‖ = {nearest} m")
+        parts.append(text)
+    basin = closed_loop.get("basin")
+    if basin and intended is not None and points and points[0] is intended:
+        share = 100.0 * float(basin["fraction_converged"])     # outcome 0: the intended point
+        parts.append(f"{share:.3g} % of the basin map's starts reach x_d in simulation")
+    return "Closed loop (independent of Theorem 1): " + "; ".join(parts) + "."

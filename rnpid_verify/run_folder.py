@@ -7,6 +7,10 @@ then exchanges the staging folder with the old one in one ``renameat2(RENAME_EXC
 (two renames where that call is missing). A reader sees the old run or the new one, never a
 mix; an interrupted or failed run leaves the old folder as it was.
 
+:func:`atomic_write` puts one file in place so that a reader sees the old file or the whole
+new one (a temporary file beside it, fsynced, then renamed over its name);
+:func:`write_stability` writes the closed-loop stage's files with it.
+
 A killed process cleans nothing, so a *janitor* (a small Python process in its own session,
 started with the run) waits on a pipe; when the pipe closes because the run ended however it
 ended, it removes what the run left: the staging folder, the run's temporary folder (compiled
@@ -25,11 +29,15 @@ import shutil
 import subprocess
 import sys
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
+from typing import BinaryIO
 
 from .errors import RnpidError
+from .stability.basin import basin_csv
 
-__all__ = ["RunFolder", "FolderInUse", "OutputFolderError", "MANIFEST"]
+__all__ = ["RunFolder", "FolderInUse", "OutputFolderError", "MANIFEST", "atomic_write",
+           "write_stability"]
 
 MANIFEST = "manifest.json"
 # Files that mark a folder as an earlier run's (older runs wrote no manifest).
@@ -230,6 +238,44 @@ class RunFolder:
             except subprocess.TimeoutExpired:
                 self._janitor.kill()
             self._janitor = None
+
+
+def atomic_write(path: Path, data: bytes | str | Callable[[BinaryIO], None]) -> None:
+    """Write ``data`` to ``path`` so that a reader sees the old file or the whole new one.
+
+    ``data`` is bytes, a string (written as UTF-8), or a callable that writes into the
+    binary file handle it is given (large outputs, streamed a chunk at a time)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            if callable(data):
+                data(fh)
+            else:
+                fh.write(data.encode("utf-8") if isinstance(data, str) else data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; outputs are ordinary files
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def write_stability(out_dir: Path, result) -> list[Path]:
+    """The closed-loop stage's files of ``result`` (a :class:`~rnpid_verify.pipeline.RunResult`)
+    in ``out_dir``: ``basin.csv`` (:func:`rnpid_verify.stability.basin.basin_csv`, under the
+    name the map records) when the stage made a basin map. Returns the paths written (none
+    when the stage did not run)."""
+    stability = result.stability
+    if stability is None or stability.basin is None:
+        return []
+    path = Path(out_dir) / stability.basin.file
+    atomic_write(path, basin_csv(stability.basin))
+    return [path]
 
 
 def _umask() -> int:

@@ -26,6 +26,7 @@ from .context import (
     assumption_rows,
     audit_view,
     claims_rows,
+    closed_loop_view,
     conditions_rows,
     constants_rows,
     data_files,
@@ -54,6 +55,7 @@ from .simulation_figures import (
     scheme_label,
     simulation_figure,
 )
+from .stability_figures import basin_caption, basin_figure
 from .workspace_figure import (
     witness_rows,
     workspace_data,
@@ -282,6 +284,16 @@ def _paths_figure(bundle, ws, figs: _Figures) -> dict[str, Any] | None:
                     "covers.", "joint-space paths of the simulations over the workspace")
 
 
+def _basin_figure(bundle, ws, figs: _Figures) -> dict[str, Any] | None:
+    """The closed-loop stage's basin map over Ω, with the resting points and the proved
+    regions of attraction (when the stage ran and made one)."""
+    result = bundle.stability
+    if result is None or result.basin is None:
+        return None
+    return figs.add("basin", lambda: basin_figure(result, ws), basin_caption(result),
+                    "basin map of the closed loop over the workspace")
+
+
 def build_report(bundle: ReportBundle, *, pdf: bool | None = None) -> ReportFiles:
     """Render the report of ``bundle``.
 
@@ -306,6 +318,7 @@ def build_report(bundle: ReportBundle, *, pdf: bool | None = None) -> ReportFile
         arm_fig = _arm_figure(bundle, figs)
         paths_fig = _paths_figure(bundle, ws, figs)
         maps = _maps_context(bundle, figs)
+        basin_fig = _basin_figure(bundle, ws, figs)
     timings["figures"] = time.perf_counter() - t0
 
     title = config.report.title or f"rnpid-verify report: {config.name}"
@@ -331,6 +344,7 @@ def build_report(bundle: ReportBundle, *, pdf: bool | None = None) -> ReportFile
         "claims": claims_rows(bundle.claims),
         "synthesis": synthesis_view(bundle.synthesis), "tuning": tuning_view(bundle.tuning),
         "audit": audit_view(bundle.audit), "data_files": data_files(bundle),
+        "closed_loop": closed_loop_view(bundle.stability, cert.closed_loop, basin_fig),
         "provenance": provenance_view(bundle, timings["figures"]),
     }
     t1 = time.perf_counter()

@@ -19,7 +19,8 @@ class ReportBundle:
     paper-claims table of the simulations; ``maps`` a list of
     :class:`rnpid_verify.design.map_result.MapResult`; ``synthesis`` and ``tuning`` the SDP
     gain synthesis and the ε_I interval of the paper's Section 2.3; ``audit`` the proof
-    audit, when run."""
+    audit, when run; ``stability`` the closed-loop stage's
+    :class:`~rnpid_verify.stability.result.ClosedLoopResult` (None when it did not run)."""
 
     config: Config
     config_text: str
@@ -33,3 +34,4 @@ class ReportBundle:
     tuning: Any = None
     audit: Any = None
     timings: dict[str, float] = field(default_factory=dict)
+    stability: Any = None

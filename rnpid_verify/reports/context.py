@@ -15,6 +15,7 @@ import numpy as np
 
 from .. import explain, layout, theorem1
 from ..certificate import jsonable
+from ..stability.result import START_OUTSIDE
 from .formatting import (
     DASH,
     constant_label,
@@ -26,12 +27,13 @@ from .formatting import (
     relative_gap,
     status_mark,
 )
+from .stability_figures import basin_counts, outcome_label, reach_x_d
 
 __all__ = ["SECTIONS", "verdict_view", "answer_view", "model_view", "parameters_rows",
            "constants_rows", "assumption_rows", "conditions_rows", "model_check_rows",
            "interpretation_rows", "metrics_rows", "runs_rows", "claims_rows", "variant_label",
            "sensitivity_view", "remedies_view", "synthesis_view", "tuning_view", "audit_view",
-           "provenance_view", "data_files", "status_class"]
+           "provenance_view", "data_files", "status_class", "closed_loop_view"]
 
 # (id, title, subsections); the HTML shows them in a side table of contents.
 SECTIONS = (
@@ -54,6 +56,10 @@ SECTIONS = (
                                                        ("workspace", "The workspace"))),
     ("audit", "Audit of the proof", ()),
     ("provenance", "Data files and provenance", (("data-files", "Data files"),)),
+    ("closed-loop", "Closed loop beyond Theorem 1", (("closed-loop-points", "Resting points"),
+                                                     ("closed-loop-basin", "Basin map"),
+                                                     ("closed-loop-proof",
+                                                      "Proved and simulated"))),
     ("appendix", "Appendix: full texts", ()),
 )
 
@@ -64,9 +70,10 @@ def _value(status: Any) -> str:
 
 def status_class(status: Any) -> str:
     s = _value(status)
-    if s in ("HOLDS", "PASS", "CERTIFIED", "reproduced", "SUCCESS", "OK"):
+    if s in ("HOLDS", "PASS", "CERTIFIED", "reproduced", "SUCCESS", "OK", "PROVED"):
         return "st-ok"
-    if s in ("FAILS", "FAIL", "VIOLATED", "not reproduced", "GAP", "COUNTEREXAMPLE"):
+    if s in ("FAILS", "FAIL", "VIOLATED", "not reproduced", "GAP", "COUNTEREXAMPLE",
+             "REFUTED"):
         return "st-bad"
     return "st-unknown"
 
@@ -600,6 +607,10 @@ def data_files(bundle) -> list[tuple[str, str]]:
         out += [(npz, f"map {mp.name} (NumPy)"), (csv, f"map {mp.name} (CSV)")]
     if bundle.maps:
         out.append((layout.MAPS_SUMMARY, "summaries of the maps"))
+    basin = None if bundle.stability is None else bundle.stability.basin
+    if basin is not None:
+        out.append((basin.file, "the basin map of the closed-loop section: every start's "
+                                "outcome, final error and time in Ω (CSV)"))
     return out
 
 
@@ -643,4 +654,160 @@ def provenance_view(bundle, figure_seconds: float) -> dict[str, Any]:
         "versions": sorted((str(k), str(v)) for k, v in (cert.versions or {}).items()),
         "seed": str(seed), "run_seeds": ", ".join(map(str, seeds)) if seeds else DASH,
         "tolerances": tolerances, "timings": times, "records": records, "other": short,
+    }
+
+
+# ---------------------------------------------------------------------------------------
+_PROOF_MARKS = {"PROVED": "✔", "REFUTED": "✘", "INCONCLUSIVE": "?", "NOT_ATTEMPTED": "–"}
+_REST_KINDS = {"equilibrium": "equilibrium", "resting_with_drift": "resting with drift"}
+# RegionOfAttraction.semi_axes keys (rnpid_verify.stability.attraction)
+_SEMI_AXES = {"joint_rad": "the joint angles [rad]", "task_m": "the task coordinates [m] "
+              "(first order)", "velocity_rad_s": "the joint velocities [rad/s]"}
+
+
+def _proof(status: Any) -> dict[str, str]:
+    s = _value(status)
+    return {"text": s.replace("_", " "), "mark": _PROOF_MARKS.get(s, "?"),
+            "css": status_class(s)}
+
+
+def _yes_no(flag: bool | None) -> str:
+    return DASH if flag is None else "yes" if flag else "no"
+
+
+def _point_detail(point) -> str:
+    """What the resting-point table leaves out: w, s_I, the enclosure, how its local
+    stability and region of attraction were decided."""
+    loc, roa = point.local_stability, point.region_of_attraction
+    parts = [f"w = {fmt_vector(['drifts' if v is None else v for v in point.w], 5)}",
+             f"s_I = {fmt_vector(point.s_I, 5)}", f"x̃ = {fmt_vector(point.x_error, 4, 'm')}",
+             f"enclosure radius {fmt_number(point.enclosure_radius, 3)}",
+             f"linearised in ({loc.state})"]
+    if point.drifting_axes:
+        parts.append("w drifts on axis " + ", ".join(str(a + 1) for a in point.drifting_axes)
+                     + " with s_I at its bound")
+    text = "; ".join(parts) + "."
+    if loc.detail:
+        text += f" Local stability: {_sentence(loc.detail)}"
+    if roa is None:
+        return text
+    if _value(roa.status) == "NOT_ATTEMPTED":
+        return text + " Region of attraction not attempted" + (
+            f": {_sentence(roa.detail)}" if roa.detail else ".")
+    bits = [_value(roa.status)]
+    bits += [f"semi-axes on {_SEMI_AXES.get(k, k)} {fmt_vector(v, 4)}"
+             for k, v in roa.semi_axes.items()]
+    if roa.cap is not None:
+        bits.append(f"largest level that fits Ω × the velocity and integrator bounds "
+                    f"{fmt_number(roa.cap, 4)}")
+    if roa.refuted_level is not None:
+        bits.append(f"refuted at level {fmt_number(roa.refuted_level, 4)}")
+    bits.append(f"{roa.boxes} boxes" + (f", {roa.method}" if roa.method else ""))
+    text += " Region of attraction " + "; ".join(bits) + "."
+    return text + (f" {_sentence(roa.detail)}" if roa.detail else "")
+
+
+def _sentence(text: str) -> str:
+    text = text.strip()
+    return text if text.endswith((".", "!", "?")) else text + "."
+
+
+def _point_row(k: int, point) -> dict[str, Any]:
+    loc, roa = point.local_stability, point.region_of_attraction
+    proved_roa = roa is not None and _value(roa.status) == "PROVED"
+    return {
+        "index": f"#{k}", "kind": _REST_KINDS.get(_value(point.kind), _value(point.kind)),
+        "q": fmt_vector(point.q, 5), "error": fmt_number(point.x_error_m, 4),
+        "in_workspace": _yes_no(point.in_workspace), "intended": _yes_no(point.intended),
+        "local": _proof(loc.status),
+        "abscissa": DASH if loc.spectral_abscissa is None else
+        fmt_vector(loc.spectral_abscissa, 4),
+        "tau": fmt_number(loc.slowest_time_constant_s, 4),
+        "roa": None if roa is None else _proof(roa.status),
+        "level": fmt_number(roa.level if roa is not None else None, 4),
+        "q0": _yes_no(roa.contains_q0) if proved_roa else DASH,
+        "detail": _point_detail(point),
+    }
+
+
+def _basin_view(result, figure) -> dict[str, Any] | None:
+    basin = result.basin
+    if basin is None:
+        return None
+    counts = basin_counts(basin)
+    simulated = sum(m for c, m in counts.items() if c != START_OUTSIDE)
+    reach = reach_x_d(result)
+    rows = [{"code": str(c), "outcome": outcome_label(c, result.equilibria), "starts": str(m),
+             "share": "not simulated" if c == START_OUTSIDE else f"{100 * m / simulated:.3g} %"}
+            for c, m in counts.items()]
+    return {"figure": figure, "rows": rows, "grid": " × ".join(map(str, basin.grid)),
+            "simulated": str(simulated),
+            "reach": None if reach is None else f"{100 * reach:.3g} %",
+            "intended": next((f"#{k}" for k, e in enumerate(result.equilibria)
+                              if e.intended), None),
+            "left": f"{100 * basin.fraction_left_workspace:.3g} %",
+            "t_final": fmt_number(basin.t_final, 4, "s"),
+            "tolerance": fmt_number(basin.tolerance, 3, "m"), "file": basin.file}
+
+
+def closed_loop_view(result: Any, closed_loop: dict | None = None,
+                     basin_figure: dict | None = None) -> dict[str, Any]:
+    """The closed loop beyond Theorem 1 (:class:`~rnpid_verify.stability.result.\
+ClosedLoopResult`): the page-1 sentence (:func:`rnpid_verify.explain.closed_loop_summary` of
+    ``closed_loop``, the certificate's record, or of ``result.to_json()`` without it), one
+    row per resting point, the basin map's outcomes with its figure, and what is proved and
+    what is simulated. ``result`` None: the stage did not run, and the view says so."""
+    if result is None:
+        return {"ran": False, "summary": None,
+                "absent": "The closed-loop stage did not run for this report "
+                          "(--no-stability): no resting points, local stability, region of "
+                          "attraction or basin map were computed. Theorem 1's verdict does "
+                          "not depend on it."}
+    record = closed_loop if closed_loop is not None else result.to_json()
+    lo, hi = result.joint_box
+    box = " × ".join(f"[{fmt_number(a, 4)}, {fmt_number(b, 4)}]" for a, b in zip(lo, hi))
+    n_boxes = result.search_boxes
+    search = (f"Searched for resting points over the joint box {box} rad and the range of s_I: "
+              + (f"no other resting point exists there (proved by a branch and bound over "
+                 f"{n_boxes} boxes)." if result.equilibria_complete else
+                 f"the search over {n_boxes} boxes was not exhaustive, so other resting "
+                 f"points may exist."))
+    proved = [
+        "Each resting point: its q (and w, where it is defined) is the centre of an "
+        "enclosure proved (Krawczyk, ball arithmetic) to hold exactly one resting point; "
+        "the radii are in the rows' details.",
+        (f"That the table lists every resting point in the joint box ({n_boxes} boxes)."
+         if result.equilibria_complete else
+         "Not proved: that the table lists every resting point in the joint box."),
+        "Local stability PROVED: a Lyapunov matrix P with P ≻ 0 and AᵀP + PA ≺ 0 for every "
+        "linearisation A in the point's enclosure, in ball arithmetic; REFUTED: proved not "
+        "exponentially stable; INCONCLUSIVE: neither could be proved. The spectral abscissa "
+        "max Re λ(A) is an enclosure [lo, hi]; the slowest time constant is −1/max Re λ.",
+        "Region of attraction PROVED: the ellipsoid (z − z_e)ᵀP(z − z_e) ≤ level in the full "
+        "state z = (q, q̇, w), on which V̇ < 0 except at z_e, by branch and bound; every "
+        "motion that starts in it stays in it and converges to the point. “q(0) inside” is "
+        "whether the configured initial state (q(0), q̇(0), w(0)) lies in it.",
+    ]
+    simulated = []
+    if result.basin is not None:
+        b = result.basin
+        simulated.append(
+            f"The basin map: {' × '.join(map(str, b.grid))} starts over Ω's box, each run "
+            f"for {fmt_number(b.t_final, 4, 's')} on the nominal loop (actuator saturation "
+            f"on; no friction, disturbance or noise) from q̇(0) = 0 and w(0) = 0; a start's "
+            f"outcome is where its run ended, which proves nothing about the starts in "
+            f"between.")
+    simulated.append("The runs of section 4 (with saturation, friction, disturbance and "
+                     "noise) are simulations too; they are not part of this analysis.")
+    return {
+        "ran": True, "summary": explain.closed_loop_summary(record),
+        "independence": "This analysis is independent of Theorem 1 and does not change its "
+                        "verdict: it looks for the closed loop's resting points and their "
+                        "stability directly, without the theorem's conditions (which are "
+                        "sufficient, not necessary).",
+        "law": result.law, "search": search, "search_detail": result.search_detail,
+        "rows": [_point_row(k, p) for k, p in enumerate(result.equilibria)],
+        "basin": _basin_view(result, basin_figure), "proved": proved,
+        "simulated": simulated,
+        "seconds": [(k, fmt_number(v, 4, "s")) for k, v in (result.seconds or {}).items()],
     }
