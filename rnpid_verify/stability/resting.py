@@ -30,6 +30,7 @@ import numpy as np
 from flint import arb, arb_mat
 
 from ..verify.boxes import Box, Classification, Region
+from ..verify.rigorous_linalg import float_lower, float_upper
 from .field import LoopField, ball
 
 __all__ = ["Rest", "RestSearch", "find_resting_points", "krawczyk"]
@@ -154,9 +155,10 @@ class _Mode:
 
     def excluded(self, q) -> bool:
         """No rest of this mode in the box ``q``: gravity beyond the torque limit, x̃ not
-        0 on a still axis or of the wrong side on a drifting one, the balance with s_I
-        anywhere in its range excluding 0 (valid where Ĵ is singular too), the needed
-        integral term off its value or range, or the mean-value form of G excluding 0."""
+        0 on a still axis or of the wrong side on a drifting one, the balance sat(τ) = g
+        with s_I anywhere in its range excluding 0 (valid where Ĵ is singular too), or,
+        where |g| < τ̄ on the whole box (so that a rest has τ = g), the needed integral
+        term off its value or range, or the mean-value form of G excluding 0."""
         f = self.field
         xt = f.task_error(q)
         if any(not xt[i].contains(0) for i in self.still):
@@ -171,6 +173,12 @@ class _Mode:
         _, r, _ = f.rest_residual(q, sI)
         if any(not v.contains(0) for v in r):
             return True
+        if not all(gj.abs_upper() < t for gj, t in zip(g, self.limits)):
+            # a joint may hold gravity at its torque limit here (τ beyond τ̄, sat(τ) = g):
+            # the tests below assume τ = g, so only the saturating residual decides
+            return False
+        if self.still and self._balance_has_no_integral_term(q):
+            return True
         h, dh, _, _ = f.needed_integral(q)
         if h is None:
             return False
@@ -183,6 +191,31 @@ class _Mode:
         c = [arb(b.mid()) for b in q]
         enclosure = self.F(c) + self.JF(q) * arb_mat([[b - m] for b, m in zip(q, c)])
         return any(not enclosure[k, 0].contains(0) for k in range(self.n))
+
+    def _balance_has_no_integral_term(self, q) -> bool:
+        """τ − g = a(q) + B(q) u_N is linear in the still axes' integral term u_N; contract
+        u_N ∈ [−S, S] row by row (interval Gauss-Seidel) and drop the box when nothing is
+        left. Needs no inverse of Ĵ, so it decides boxes at Ĵ's singularities too."""
+        f, n = self.field, self.n
+        zero = [self.drifting[i] * self.S[i] if i in self.drifting else arb(0)
+                for i in range(n)]
+        _, a, _ = f.rest_residual(q, zero, saturate=False)
+        B = -(arb_mat(n, n, f._Jh(*q)).transpose() * f.K_I)
+        u = {i: ball(-float(f.s_I_bound(i)), float(f.s_I_bound(i))) for i in self.still}
+        for _ in range(2):
+            for j in range(n):
+                for k in self.still:
+                    bjk = B[j, k]
+                    if bjk.contains(0):
+                        continue
+                    rest = a[j] + sum((B[j, m] * u[m] for m in self.still if m != k), arb(0))
+                    new = -rest / bjk
+                    lo = max(float_lower(new), float_lower(u[k]))
+                    hi = min(float_upper(new), float_upper(u[k]))
+                    if not new.overlaps(u[k]) or lo > hi:
+                        return True
+                    u[k] = ball(lo, hi) if lo < hi else arb(lo)
+        return False
 
     def valid(self, q) -> bool | None:
         """Over a Krawczyk box: is its zero a rest (True), not one (False), or undecided?"""
@@ -240,10 +273,14 @@ def _solve(mode: _Mode, lo: np.ndarray, hi: np.ndarray, budget: int, search: Res
                 if roots and np.all(blo >= roots[-1][1]) and np.all(bhi <= roots[-1][2]):
                     continue
         if rel.max() < MIN_WIDTH:
+            c = (blo + bhi) / 2
             search.complete = False
-            search.notes.append(f"a box of relative width {rel.max():.1e} around q = "
-                                f"{np.round((blo + bhi) / 2, 6).tolist()} could be neither "
-                                f"excluded nor isolated (mode {_mode_name(mode.drifting)})")
+            singular = mode.field.needed_integral([arb(float(v)) for v in c])[0] is None
+            note = (f"a box around q = {np.round(c, 6).tolist()} could be neither excluded "
+                    f"nor isolated (mode {_mode_name(mode.drifting)})"
+                    + ("; Ĵ is singular there" if singular else ""))
+            if note not in search.notes:
+                search.notes.append(note)
             continue
         k = int(np.argmax(rel))
         mid = (blo[k] + bhi[k]) / 2

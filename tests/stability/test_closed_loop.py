@@ -223,3 +223,21 @@ def test_the_certificate_carries_the_stage_and_keeps_theorem_1s_verdict(certifie
     assert cert.verdict == base.certificate.verdict
     assert cert.closed_loop["equilibria_complete"] is True
     assert cert.closed_loop["summary"].startswith("Closed loop (independent of Theorem 1)")
+
+
+def test_a_box_on_a_singularity_of_jhat_is_decided_without_inverting_it():
+    """On the violated example a mode's equations pass through q₁ = q₂, where Ĵ is singular
+    and the needed integral term K_I⁻¹Ĵ⁻ᵀ(ĝ − g) is undefined; the balance is linear in the
+    still axis' s_I, and its two rows ask for different values there (0.98 and 1.50, both
+    inside the range ±2), so the box is dropped and the search completes."""
+    from rnpid_verify.stability.field import ball
+    from rnpid_verify.stability.resting import _Mode
+
+    config = load_config(ROOT / "examples" / "violated_two_link.toml")
+    model = build_model(config)
+    field = loop_field(model, ControllerSpec.from_config(config, config.controller.law))
+    box = [ball(0.602281 - 1e-4, 0.602281 + 1e-4)] * 2
+    assert field.needed_integral(box)[0] is None
+    assert _Mode(field, {1: 1}).excluded(box)
+    search = find_resting_points(field, [-math.pi] * 2, [math.pi] * 2, 5000)
+    assert search.complete
