@@ -28,8 +28,15 @@ from typing import TYPE_CHECKING
 from . import pipeline
 from .certificate import Certificate
 from .config import Config, config_sha256, load_config, parse_config_text, read_config_text
-from .pipeline import (Progress, RunResult, with_audit, with_design, with_maps, with_simulations,
-                       with_stability)
+from .pipeline import (
+    Progress,
+    RunResult,
+    with_audit,
+    with_design,
+    with_maps,
+    with_simulations,
+    with_stability,
+)
 
 if TYPE_CHECKING:
     from .reports import ReportFiles

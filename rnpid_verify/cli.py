@@ -19,13 +19,13 @@ import json
 import os
 import signal
 import sys
-import tempfile
 import threading
 import traceback
 from pathlib import Path
 
 from . import __version__, layout
 from .errors import RnpidError
+from .run_folder import atomic_write
 
 EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, EXIT_BAD_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
 SCHEDULER_TIMEOUT = 10.0  # seconds a --scheduler may take to answer
@@ -85,33 +85,6 @@ def build_parser() -> argparse.ArgumentParser:
                    help="refuse a run whose estimated time exceeds DURATION (default 2h)")
     p.add_argument("--version", action="version", version=f"rnpid-verify {__version__}")
     return p
-
-
-def atomic_write(path: Path, data) -> None:
-    """Write ``data`` to ``path`` so that a reader sees the old file or the whole new one.
-
-    ``data`` is bytes, a string (written as UTF-8), or a callable that writes into the
-    binary file handle it is given (large outputs, streamed a chunk at a time)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            if callable(data):
-                data(fh)
-            else:
-                fh.write(data.encode("utf-8") if isinstance(data, str) else data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; outputs are ordinary files
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
 
 
 CSV_EVERY = 10  # CSV files hold every 10th output sample; simulations.npz holds them all
@@ -268,7 +241,7 @@ def _main(args, state: dict) -> int:
     from .certificate import Verdict
     from .config import config_sha256, parse_config_text, read_config_text
     from .errors import ConfigError
-    from .run_folder import OutputFolderError, RunFolder
+    from .run_folder import OutputFolderError, RunFolder, write_stability
 
     config_path = Path(args.config)
     try:
@@ -303,6 +276,7 @@ def _main(args, state: dict) -> int:
             staging = folder.staging
             _write_simulations(staging, result)
             _write_maps(staging, result)
+            write_stability(staging, result)
             report = (_write_report(staging, result, _printer(args.quiet))
                       if not args.no_report else None)
             atomic_write(staging / layout.CERTIFICATE, payload)
@@ -375,6 +349,8 @@ def _summary(result, out_dir: Path, report=None) -> None:
         print(f"written: {out_dir / 'simulations'}/ (CSV, NPZ, summary.json)")
     if result.maps:
         print(f"written: {out_dir / 'maps'}/ (NPZ, CSV, summary.json)")
+    if result.stability is not None and result.stability.basin is not None:
+        print(f"written: {out_dir / result.stability.basin.file}")
     if report is not None:
         if (out_dir / layout.REPORT_HTML).exists():
             print(f"written: {out_dir / 'report.html'}")

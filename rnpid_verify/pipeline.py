@@ -294,10 +294,15 @@ def with_stability(result: RunResult, *, progress: Progress = _quiet,
     from .stability import analyse
 
     t0 = time.perf_counter()
-    with _executor(scheduler) as executor:
-        closed_loop = analyse(result.config, result.model, result.verification,
-                              executor=executor,
-                              progress=lambda f, m: progress("stability", f, m))
+    say = lambda f, m: progress("stability", f, m)  # noqa: E731
+    if scheduler:
+        with _executor(scheduler) as executor:
+            closed_loop = analyse(result.config, result.model, result.verification,
+                                  executor=executor, progress=say)
+    else:
+        # the basin's few hundred short runs take about a second here, less than starting
+        # a pool of workers that each rebuild the model
+        closed_loop = analyse(result.config, result.model, result.verification, progress=say)
     timings = result.timings | {"stability": time.perf_counter() - t0}
     return _assembled(dataclasses.replace(result, stability=closed_loop, timings=timings))
 

@@ -34,7 +34,6 @@ from pathlib import Path
 from typing import BinaryIO
 
 from .errors import RnpidError
-from .stability.basin import basin_csv
 
 __all__ = ["RunFolder", "FolderInUse", "OutputFolderError", "MANIFEST", "atomic_write",
            "write_stability"]
@@ -270,6 +269,8 @@ def write_stability(out_dir: Path, result) -> list[Path]:
     in ``out_dir``: ``basin.csv`` (:func:`rnpid_verify.stability.basin.basin_csv`, under the
     name the map records) when the stage made a basin map. Returns the paths written (none
     when the stage did not run)."""
+    from .stability.basin import basin_csv
+
     stability = result.stability
     if stability is None or stability.basin is None:
         return []

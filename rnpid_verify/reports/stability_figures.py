@@ -29,8 +29,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Rectangle
 from numpy.typing import ArrayLike
 
-from ..stability.basin import BasinOutcome
-from ..stability.result import BasinMap, ClosedLoopResult, RestingPoint, RestKind
+from ..stability.result import BasinMap, BasinOutcome, ClosedLoopResult, RestingPoint, RestKind
 from .figure_style import new_figure
 from .formatting import fmt_number, mpl_text
 from .workspace_figure import ENLARGE, WorkspaceData

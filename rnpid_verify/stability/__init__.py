@@ -15,6 +15,7 @@ None of it changes Theorem 1's verdict.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING
@@ -148,8 +149,9 @@ def analyse(config: Config, model: ArmModel, verification, *, executor=None,
         progress(0.6, f"basin map: simulated starts over Ω, {t_basin:.4g} s each")
         cfg = config.model_copy(update={"stability": st.model_copy(
             update={"basin_t_final": t_basin})})
+        intended = next((k for k, r in enumerate(records) if r.intended), None)
         basin_map = run_basin(cfg, model, region, [np.asarray(r.q) for r in records],
-                              executor=executor,
+                              intended=intended, executor=executor,
                               progress=lambda f, m: progress(0.6 + 0.4 * f, m))
         seconds["basin"] = time.perf_counter() - t0
     detail = "; ".join(search.notes[:5])
@@ -191,8 +193,6 @@ def _roa_reason(rec: RestingPoint) -> RegionOfAttraction | None:
 
 
 def _with_roa(rec: RestingPoint, roa: RegionOfAttraction) -> RestingPoint:
-    import dataclasses
-
     return dataclasses.replace(rec, region_of_attraction=roa)
 
 

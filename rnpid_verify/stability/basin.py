@@ -41,7 +41,6 @@ is a pure function of its arguments, so every executor gives the same map.
 
 from __future__ import annotations
 
-import enum
 import io
 import math
 from collections.abc import Callable, Sequence
@@ -57,8 +56,7 @@ from ..sim.integrators import integrate_continuous
 from ..sim.result import SimStatus
 from ..sim.simulate import output_grid
 from ..verify.boxes import Region
-from .result import START_OUTSIDE as START_OUTSIDE_CODE
-from .result import BasinMap
+from .result import BasinMap, BasinOutcome
 
 __all__ = ["BasinOutcome", "basin_map", "basin_csv", "basin_starts", "start_outcome",
            "basin_output_step", "BASIN_DT_OUTPUT", "BASIN_MAX_INTERVALS", "BASIN_ANGLE_TOL",
@@ -98,13 +96,6 @@ BASIN_TASK_STARTS = 8
 BASIN_BATCH_STARTS = 256
 
 
-class BasinOutcome(enum.IntEnum):
-    """The negative outcome codes of a start; an outcome k >= 0 is the index of the resting
-    point it converged to (see the module docstring)."""
-
-    NOT_SETTLED = -1
-    FAILED = -2
-    START_OUTSIDE = START_OUTSIDE_CODE       # defined with BasinMap
 
 
 @dataclass(frozen=True, eq=False)
@@ -195,7 +186,8 @@ def _wrapped(d: np.ndarray) -> np.ndarray:
 
 
 def start_outcome(final_q: Sequence[float], final_qd: Sequence[float], final_error: float,
-                  resting_q: Sequence[np.ndarray], tolerance: float) -> int:
+                  resting_q: Sequence[np.ndarray], tolerance: float,
+                  intended: int | None = 0) -> int:
     """The outcome of a run that reached t_final: the index of the resting point it rests at,
     or −1 (:attr:`BasinOutcome.NOT_SETTLED`).
 
@@ -206,15 +198,17 @@ def start_outcome(final_q: Sequence[float], final_qd: Sequence[float], final_err
     final_error : float
         ‖x(q(t_final)) − x_d‖ [m].
     resting_q : sequence of array_like, shape (n,)
-        The resting points, the intended equilibrium q_e first.
+        The resting points.
     tolerance : float
-        The task tolerance [m] for index 0 (``stability.basin_tolerance``).
+        The task tolerance [m] for the intended equilibrium (``stability.basin_tolerance``).
+    intended : int or None
+        The index of the intended equilibrium q_e in ``resting_q`` (None: there is none).
 
     Returns
     -------
     int
         k when every |q̇_i| ≤ :data:`BASIN_SPEED_TOL`, every joint of ``final_q`` is within
-        :data:`BASIN_ANGLE_TOL` of ``resting_q[k]`` modulo 2π and, for k = 0,
+        :data:`BASIN_ANGLE_TOL` of ``resting_q[k]`` modulo 2π and, for k = ``intended``,
         ``final_error < tolerance`` (the nearest such k); −1 otherwise.
     """
     q = np.asarray(final_q, dtype=float).ravel()
@@ -223,7 +217,7 @@ def start_outcome(final_q: Sequence[float], final_qd: Sequence[float], final_err
     best, best_distance = int(BasinOutcome.NOT_SETTLED), math.inf
     for k, r in enumerate(resting_q):
         distance = float(np.max(np.abs(_wrapped(q - np.asarray(r, dtype=float).ravel()))))
-        if distance > BASIN_ANGLE_TOL or (k == 0 and not final_error < tolerance):
+        if distance > BASIN_ANGLE_TOL or (k == intended and not final_error < tolerance):
             continue
         if distance < best_distance:
             best, best_distance = k, distance
@@ -239,8 +233,8 @@ def _time_in_region(t: np.ndarray, inside: np.ndarray) -> float:
 
 
 def basin_map(config: Config, model: ArmModel, region: Region,
-              resting_q: Sequence[np.ndarray], *, executor: Executor | None = None,
-              progress: Progress | None = None) -> BasinMap:
+              resting_q: Sequence[np.ndarray], *, intended: int | None = 0,
+              executor: Executor | None = None, progress: Progress | None = None) -> BasinMap:
     """Simulate the nominal closed loop from a grid of starts over Ω's box and record where
     each one comes to rest.
 
@@ -257,9 +251,12 @@ def basin_map(config: Config, model: ArmModel, region: Region,
         Ω (:func:`rnpid_verify.verify.workspace.workspace_region`): the grid spans its box,
         and it decides whether a start or a sample lies in Ω.
     resting_q : sequence of array_like, shape (n,)
-        The configurations the loop can rest at [rad], the intended equilibrium q_e first;
-        the outcome of a start is an index into it (see the module docstring). May be empty
-        for two joints (then every settled start is −1).
+        The configurations the loop can rest at [rad]; the outcome of a start is an index
+        into it (see the module docstring). May be empty for two joints (then every settled
+        start is −1).
+    intended : int or None
+        The index of the intended equilibrium q_e in ``resting_q`` (None: x_d is no
+        equilibrium); only there must the final task error be below ``basin_tolerance``.
     executor : Executor, optional
         Where the runs go (default: this process, one after the other).
     progress : callable, optional
@@ -329,7 +326,7 @@ def basin_map(config: Config, model: ArmModel, region: Region,
                     continue
                 final_error[i] = run.final_error
                 outcome[i] = start_outcome(run.q[-1], run.qd_final, run.final_error, rest,
-                                           tolerance)
+                                           tolerance, intended)
     res = values[0].size
 
     def grid(a: np.ndarray, kind: type) -> tuple:
@@ -338,7 +335,7 @@ def basin_map(config: Config, model: ArmModel, region: Region,
     return BasinMap(axes=(0, 1), values=tuple(tuple(float(v) for v in a) for a in values),
                     outcome=grid(outcome, int), final_error=grid(final_error, float),
                     left_workspace=grid(left, bool), time_in_workspace=grid(share, float),
-                    t_final=t_final, tolerance=tolerance)
+                    t_final=t_final, tolerance=tolerance, intended=intended)
 
 
 def basin_csv(basin: BasinMap) -> str:

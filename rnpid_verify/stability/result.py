@@ -4,14 +4,23 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from enum import StrEnum
+from enum import IntEnum, StrEnum
 from typing import Any
 
 __all__ = ["StabilityStatus", "RestKind", "LocalStability", "RegionOfAttraction",
-           "RestingPoint", "BasinMap", "ClosedLoopResult"]
+           "RestingPoint", "BasinOutcome", "BasinMap", "ClosedLoopResult"]
 
 
-START_OUTSIDE = -3      # BasinMap.outcome of a grid point outside Ω
+class BasinOutcome(IntEnum):
+    """The negative outcome codes of a basin start; an outcome k >= 0 is the index of the
+    resting point it converged to."""
+
+    NOT_SETTLED = -1
+    FAILED = -2
+    START_OUTSIDE = -3      # a grid point outside Ω, not simulated
+
+
+START_OUTSIDE = BasinOutcome.START_OUTSIDE
 
 
 class StabilityStatus(StrEnum):
@@ -51,7 +60,9 @@ class RegionOfAttraction:
     and bound (``boxes``); ``semi_axes`` of the ellipsoid's projection on the joint angles
     [rad] and on the task coordinates (first order) [m]; ``contains_q0``: whether the
     config's initial state (q(0), q̇(0), w(0)) lies in it; ``cap``: the largest level whose
-    ellipsoid fits Ω × velocity × integrator bounds."""
+    ellipsoid fits Ω × velocity × integrator bounds. ``semi_axes`` has the keys
+    ``joint_rad``, ``task_m`` and ``velocity_rad_s`` (one entry per joint);
+    ``refuted_level``: a level at which a sample has V̇ ≥ 0 (no larger level can hold)."""
 
     status: StabilityStatus
     level: float | None = None
@@ -108,6 +119,7 @@ class BasinMap:
     t_final: float
     tolerance: float
     file: str = "basin.csv"
+    intended: int | None = None     # the outcome that is the intended equilibrium, if any
 
     @property
     def grid(self) -> tuple[int, int]:
@@ -119,9 +131,12 @@ class BasinMap:
 
     @property
     def fraction_converged(self) -> float:
-        """The share of simulated starts that reached the intended resting point (index 0)."""
+        """The share of simulated starts that reached the intended equilibrium (0 when
+        there is none)."""
         runs = self._simulated()
-        return sum(o == 0 for o, _ in runs) / len(runs) if runs else 0.0
+        if not runs or self.intended is None:
+            return 0.0
+        return sum(o == self.intended for o, _ in runs) / len(runs)
 
     @property
     def fraction_left_workspace(self) -> float:
@@ -130,7 +145,7 @@ class BasinMap:
 
     def summary(self) -> dict[str, Any]:
         return {"grid": list(self.grid), "axes": list(self.axes),
-                "fraction_converged": self.fraction_converged,
+                "intended": self.intended, "fraction_converged": self.fraction_converged,
                 "fraction_left_workspace": self.fraction_left_workspace,
                 "t_final_s": self.t_final, "tolerance_m": self.tolerance, "file": self.file}
 

@@ -104,7 +104,7 @@ def closed_loop(paper_run) -> ClosedLoopResult:
     inside = tuple(tuple(0.6 if v else 1.0 for v in row) for row in left)
     basin = BasinMap(axes=AXES, values=(xs, ys), outcome=outcome, final_error=final,
                      left_workspace=left, time_in_workspace=inside, t_final=20.0,
-                     tolerance=1e-3)
+                     tolerance=1e-3, intended=0)
     return ClosedLoopResult(law=config.controller.law,
                             joint_box=((-math.pi,) * N, (math.pi,) * N),
                             equilibria=(intended, drift), equilibria_complete=True,
@@ -453,7 +453,9 @@ def test_basin_csv_is_written_atomically(paper_run, closed_loop, tmp_path, monke
     def broken(basin):
         raise RuntimeError("interrupted")
 
-    monkeypatch.setattr(run_folder, "basin_csv", broken)
+    from rnpid_verify.stability import basin as basin_module
+
+    monkeypatch.setattr(basin_module, "basin_csv", broken)
     with pytest.raises(RuntimeError):
         write_stability(tmp_path, result)
     assert (tmp_path / closed_loop.basin.file).read_bytes() == before

@@ -14,6 +14,7 @@ takes large steps once the arm has slowed down).
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import math
 from pathlib import Path
@@ -151,6 +152,8 @@ def test_the_fractions_are_direct_counts_over_the_simulated_starts(certified_map
     b, _ = certified_map
     outcome, _, left, _ = _arrays(b)
     simulated = outcome != BasinOutcome.START_OUTSIDE
+    assert b.intended == 0                        # resting_q[0] is q_e
+    assert dataclasses.replace(b, intended=None).fraction_converged == 0.0
     assert b.fraction_converged == np.sum(outcome[simulated] == 0) / np.sum(simulated)
     assert b.fraction_left_workspace == np.sum(left[simulated]) / np.sum(simulated)
 
