@@ -1,6 +1,7 @@
 """What the closed loop actually does, independent of Theorem 1 and its proof.
 
-For the configured law on the certificate's model, without friction, disturbance or noise:
+For the configured law (:data:`COVERED_LAWS`) on the certificate's model, without friction,
+disturbance or noise:
 
 1. every resting point over a joint box (:mod:`.resting`): equilibria (x̃ = 0) and rests
    with drift (x̃ ≠ 0 while w runs off with s_I at its bound), each isolated by the Krawczyk
@@ -39,7 +40,10 @@ if TYPE_CHECKING:
 __all__ = ["analyse", "basin_duration", "ClosedLoopResult", "RestingPoint", "LocalStability",
            "RegionOfAttraction", "BasinMap", "StabilityStatus", "RestKind", "COVERED_LAWS"]
 
-COVERED_LAWS = ("rnpid", "rnpid_simplified", "rnpid_gravity")
+# The RN-PID laws and the NPID baseline with the unbounded integral (Sch.-B). Back-calculation
+# and conditional integration change ẇ wherever an actuator saturates, which the field does
+# not model.
+COVERED_LAWS = ("rnpid", "rnpid_simplified", "rnpid_gravity", "npid_unbounded")
 # The basin map's default duration: BASIN_TIME_CONSTANTS slowest time constants of the
 # intended equilibrium (or the slowest proved rest), within this range [s].
 BASIN_T_FINAL_RANGE = (20.0, 600.0)
@@ -55,12 +59,9 @@ def _quiet(fraction: float, message: str) -> None:
 def analyse(config: Config, model: ArmModel, verification, *, executor=None,
             progress: Progress = _quiet, basin: bool = True) -> ClosedLoopResult:
     """The stability stage for ``config.controller.law`` (see the module's docstring)."""
-    from ..sim.closed_loop import PlantSwitches, build_closed_loop, initial_state
     from ..sim.controllers import ControllerSpec
-    from .attraction import RoaDomain, region_of_attraction
     from .field import loop_field
-    from .local import local_stability, state_point
-    from .resting import find_resting_points, in_region
+    from .resting import find_resting_points
 
     st = config.stability
     law = config.controller.law
@@ -69,53 +70,82 @@ def analyse(config: Config, model: ArmModel, verification, *, executor=None,
     box = (tuple(map(float, lo)), tuple(map(float, hi)))
     if law not in COVERED_LAWS:
         return ClosedLoopResult(law, box, (), False, 0,
-                                f"the stage covers the RN-PID laws {list(COVERED_LAWS)}, "
-                                f"not {law}", covered=False)
+                                f"the stage covers the laws {list(COVERED_LAWS)}, not {law}",
+                                covered=False)
     seconds = {}
     t0 = time.perf_counter()
-    spec = ControllerSpec.from_config(config, law)
-    field = loop_field(model, spec)
+    field = loop_field(model, ControllerSpec.from_config(config, law))
     progress(0.0, f"resting points of {law} over the joint box")
     search = find_resting_points(field, lo, hi, st.box_budget)
     seconds["resting_points"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    region = verification.region
+    points = _resting_points(field, search.rests, verification)
+    seconds["local_stability"] = time.perf_counter() - t0
+    progress(0.3, f"{len(points)} resting points; local stability decided")
+
+    t0 = time.perf_counter()
+    records = _with_regions(config, model, field, verification.region, points, progress)
+    seconds["region_of_attraction"] = time.perf_counter() - t0
+
+    basin_map = None
+    if basin and records:
+        t0 = time.perf_counter()
+        basin_map = _basin(config, model, verification.region, records, executor, progress)
+        seconds["basin"] = time.perf_counter() - t0
+    progress(1.0, f"{len(records)} resting points, search "
+                  f"{'complete' if search.complete else 'incomplete'}")
+    return ClosedLoopResult(law, box, tuple(records), search.complete, search.boxes,
+                            "; ".join(search.notes[:5]), basin_map, seconds)
+
+
+def _resting_points(field, rests, verification) -> list[tuple]:
+    """(state, record) of each resting point with its local stability, the intended
+    equilibrium first, then the equilibria, then by task error."""
+    from .local import local_stability, state_point
+    from .resting import in_region
+
     eq = verification.equilibrium
     q_e = None if eq is None or not eq.balls else np.asarray(eq.center, float)
     flat_zone = field.s_I.shape != "tanh"
-    points = []
-    for rest in search.rests:
+    n = field.n
+    out = []
+    for rest in rests:
         state = state_point(field, rest.q_balls, rest.s_I, rest.drifting)
         if state is None:
             local = LocalStability(StabilityStatus.INCONCLUSIVE, "q, qd, w",
                                    detail="the integrator state is not isolated here")
         else:
             local = local_stability(field, state, reduced_exact=flat_zone or not rest.drifting)
-        inside = in_region(region, rest.q_balls)
+        inside = in_region(verification.region, rest.q_balls)
         kind = RestKind.RESTING_WITH_DRIFT if rest.drifting else RestKind.EQUILIBRIUM
         intended = kind is RestKind.EQUILIBRIUM and (
             bool(np.max(np.abs(rest.q - q_e)) < 1e-6) if q_e is not None else inside is True)
-        w = [None] * model.n
+        w = [None] * n
         if state is not None:
             for b, i in enumerate(state.free):
-                w[i] = float(state.balls[2 * model.n + b].mid())
+                w[i] = float(state.balls[2 * n + b].mid())
         xt = [float(v.mid()) for v in rest.x_error]
-        points.append(dict(
-            rest=rest, state=state, record=RestingPoint(
-                kind=kind, q=tuple(map(float, rest.q)), w=tuple(w),
-                s_I=tuple(float(v.mid()) for v in rest.s_I),
-                drifting_axes=tuple(sorted(rest.drifting)), x_error=tuple(xt),
-                x_error_m=float(np.linalg.norm(xt)), intended=intended, in_workspace=inside,
-                enclosure_radius=max(float(b.rad()) for b in rest.q_balls),
-                local_stability=local)))
-    points.sort(key=lambda p: (not p["record"].intended, p["record"].kind != RestKind.EQUILIBRIUM,
-                               p["record"].x_error_m))
-    seconds["local_stability"] = time.perf_counter() - t0
-    progress(0.3, f"{len(points)} resting points; local stability decided")
+        out.append((state, RestingPoint(
+            kind=kind, q=tuple(map(float, rest.q)), w=tuple(w),
+            s_I=tuple(float(v.mid()) for v in rest.s_I),
+            drifting_axes=tuple(sorted(rest.drifting)), x_error=tuple(xt),
+            x_error_m=float(np.linalg.norm(xt)), intended=intended, in_workspace=inside,
+            enclosure_radius=max(float(b.rad()) for b in rest.q_balls),
+            local_stability=local)))
+    out.sort(key=lambda p: (not p[1].intended, p[1].kind is not RestKind.EQUILIBRIUM,
+                            p[1].x_error_m))
+    return out
 
-    t0 = time.perf_counter()
-    loop = build_closed_loop(model, config, law, PlantSwitches())
+
+def _with_regions(config, model, field, region, points, progress) -> list[RestingPoint]:
+    """The records with a region of attraction for each stable equilibrium in Ω (and the
+    reason none is sought for the others)."""
+    from ..sim.closed_loop import PlantSwitches, build_closed_loop, initial_state
+    from .attraction import RoaDomain, region_of_attraction
+
+    st = config.stability
+    loop = build_closed_loop(model, config, config.controller.law, PlantSwitches())
     zeros = np.zeros(loop.nu)
 
     def f_float(Z: np.ndarray) -> np.ndarray:
@@ -127,39 +157,30 @@ def analyse(config: Config, model: ArmModel, verification, *, executor=None,
         nonlinear=config.workspace.singularity_margin > 0)
     z0 = initial_state(model, config, loop)[:3 * model.n]
     records = []
-    for k, p in enumerate(points):
-        rec = p["record"]
+    for k, (state, rec) in enumerate(points):
         roa = _roa_reason(rec)
         if roa is None:
             progress(0.3 + 0.3 * k / max(len(points), 1),
                      f"region of attraction of the equilibrium at q = "
                      f"{np.round(rec.q, 4).tolist()}")
-            roa = region_of_attraction(field, p["state"], rec.local_stability.P, domain,
-                                       f_float, st.box_budget, q0_state=z0,
-                                       seed=config.simulation.seed)
-        records.append(_with_roa(rec, roa))
-    seconds["region_of_attraction"] = time.perf_counter() - t0
+            roa = region_of_attraction(field, state, rec.local_stability.P, domain, f_float,
+                                       st.box_budget, q0_state=z0, seed=config.simulation.seed)
+        records.append(dataclasses.replace(rec, region_of_attraction=roa))
+    return records
 
-    basin_map = None
-    if basin and records:
-        t0 = time.perf_counter()
-        from .basin import basin_map as run_basin
 
-        t_basin = basin_duration(st.basin_t_final, records)
-        progress(0.6, f"basin map: simulated starts over Ω, {t_basin:.4g} s each")
-        cfg = config.model_copy(update={"stability": st.model_copy(
-            update={"basin_t_final": t_basin})})
-        intended = next((k for k, r in enumerate(records) if r.intended), None)
-        basin_map = run_basin(cfg, model, region, [np.asarray(r.q) for r in records],
-                              intended=intended, executor=executor,
-                              progress=lambda f, m: progress(0.6 + 0.4 * f, m))
-        seconds["basin"] = time.perf_counter() - t0
-    detail = "; ".join(search.notes[:5])
-    result = ClosedLoopResult(law, box, tuple(records), search.complete, search.boxes,
-                              detail, basin_map, seconds)
-    progress(1.0, f"{len(records)} resting points, search "
-                  f"{'complete' if search.complete else 'incomplete'}")
-    return result
+def _basin(config, model, region, records, executor, progress) -> BasinMap:
+    from .basin import basin_map
+
+    st = config.stability
+    t_basin = basin_duration(st.basin_t_final, records)
+    progress(0.6, f"basin map: simulated starts over Ω, {t_basin:.4g} s each")
+    cfg = config.model_copy(update={"stability": st.model_copy(
+        update={"basin_t_final": t_basin})})
+    intended = next((k for k, r in enumerate(records) if r.intended), None)
+    return basin_map(cfg, model, region, [np.asarray(r.q) for r in records],
+                     intended=intended, executor=executor,
+                     progress=lambda f, m: progress(0.6 + 0.4 * f, m))
 
 
 def basin_duration(configured: float | None, records) -> float:
@@ -190,9 +211,3 @@ def _roa_reason(rec: RestingPoint) -> RegionOfAttraction | None:
         return RegionOfAttraction(StabilityStatus.NOT_ATTEMPTED,
                                   detail="the equilibrium is not inside Ω")
     return None
-
-
-def _with_roa(rec: RestingPoint, roa: RegionOfAttraction) -> RestingPoint:
-    return dataclasses.replace(rec, region_of_attraction=roa)
-
-

@@ -103,7 +103,7 @@ class LoopField:
 
     def __init__(self, model: ArmModel, spec: ControllerSpec):
         if spec.anti_windup != "none" or spec.is_open_loop:
-            raise ValueError(f"the stability stage covers the RN-PID laws, not {spec.scheme}")
+            raise ValueError(f"the stability stage covers no anti-windup term: {spec.scheme}")
         self.model, self.spec, self.n = model, spec, model.n
         n, q, qd = model.n, list(model.q), list(model.qd)
         self._x = to_arb(q, model.x)

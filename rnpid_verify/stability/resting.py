@@ -210,6 +210,8 @@ class _Mode:
                         continue
                     rest = a[j] + sum((B[j, m] * u[m] for m in self.still if m != k), arb(0))
                     new = -rest / bjk
+                    if not new.is_finite():
+                        continue
                     lo = max(float_lower(new), float_lower(u[k]))
                     hi = min(float_upper(new), float_upper(u[k]))
                     if not new.overlaps(u[k]) or lo > hi:

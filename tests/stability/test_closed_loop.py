@@ -241,3 +241,19 @@ def test_a_box_on_a_singularity_of_jhat_is_decided_without_inverting_it():
     assert _Mode(field, {1: 1}).excluded(box)
     search = find_resting_points(field, [-math.pi] * 2, [math.pi] * 2, 5000)
     assert search.complete
+
+
+def test_schb_unbounded_integral_has_only_equilibria_and_numpy_agrees():
+    """Sch.-B (ε_I = ∞) on Case 1: no rest with drift can exist (s_I has no bound), x(q) = x_d
+    gives exactly the two IK solutions, and each local verdict agrees with NumPy's
+    eigenvalues of CasADi's Jacobian."""
+    config, model, result = _stage("paper_case1.toml", law="npid_unbounded")
+    assert result.covered and result.equilibria_complete
+    assert all(e.kind is RestKind.EQUILIBRIUM for e in result.equilibria)
+    assert len(result.equilibria) == len(model.inverse_kinematics(config.task.x_d)) == 2
+    _, _, A = _loop(config, model)
+    n = model.n
+    for e in result.equilibria:
+        lam = np.linalg.eigvals(np.asarray(A(np.concatenate([e.q, np.zeros(n), e.w])))).real
+        expected = StabilityStatus.PROVED if lam.max() < 0 else StabilityStatus.REFUTED
+        assert e.local_stability.status is expected
