@@ -28,6 +28,24 @@ __all__ = ["SIMPLIFY_SECONDS", "simplification_deadline"]
 SIMPLIFY_SECONDS = 20.0
 
 
+# When the alarm lands in code that would swallow the exception, it is raised again this
+# much later.
+RETRY_SECONDS = 0.01
+
+
+def _swallows_exceptions(frame) -> bool:
+    """Whether ``frame`` (or a caller) is a finalizer or a weakref callback: code that the
+    garbage collector runs, where Python reports an exception as "ignored" instead of
+    letting it propagate."""
+    while frame is not None:
+        code = frame.f_code
+        if code.co_name == "__del__" or code.co_filename.endswith(("weakref.py",
+                                                                     "_weakrefset.py")):
+            return True
+        frame = frame.f_back
+    return False
+
+
 class _DeadlineExceeded(BaseException):
     """Raised from the alarm handler, with the deadline that expired. A BaseException, so
     that SymPy's own ``except Exception`` clauses do not swallow it and carry on."""
@@ -56,9 +74,15 @@ class _Deadline:
     def _on_alarm(self, signum, frame) -> None:
         # An alarm that comes as the block ends finds the work done: no raise while
         # cleaning up, which therefore always completes.
-        if self._active and frame is not None and frame.f_code not in _CLEANUP_CODES:
-            self._active = False
-            raise _DeadlineExceeded(self)
+        if not (self._active and frame is not None and frame.f_code not in _CLEANUP_CODES):
+            return
+        if _swallows_exceptions(frame):
+            # a finalizer or weakref callback (run by the garbage collector) would print
+            # the exception and carry on: try again a moment later, in the work itself
+            signal.setitimer(signal.ITIMER_REAL, RETRY_SECONDS)
+            return
+        self._active = False
+        raise _DeadlineExceeded(self)
 
     def _restore(self) -> None:
         self._active = False

@@ -53,8 +53,8 @@ def test_paper_case_writes_certificate_and_bad_input_keeps_it(tmp_path, capsys):
     out = tmp_path / "out"
     cfg = tmp_path / "case.toml"
     shutil.copy(EXAMPLES / "paper_case1.toml", cfg)
-    code = main([str(cfg), "--out", str(out), "--quiet", "--no-sim", "--no-maps", "--no-audit",
-                 "--no-report", "--no-design"])
+    code = main([str(cfg), "--out", str(out), "--quiet", "--no-stability", "--no-sim",
+                 "--no-maps", "--no-audit", "--no-report", "--no-design"])
     assert code == 1                                   # Section 4, Case 1 is VIOLATED
     printed = capsys.readouterr().out
     cert_path = out / "certificate.json"

@@ -264,7 +264,7 @@ def test_a_fifo_swapped_in_after_the_check_does_not_block(tmp_path):
 def _cli(target, tmp_path):
     return subprocess.run(
         [sys.executable, "-m", "rnpid_verify.cli", str(target), "--out", str(tmp_path / "out"),
-         "--no-sim", "--no-maps", "--no-audit", "--no-design", "--no-report"],
+         "--no-stability", "--no-sim", "--no-maps", "--no-audit", "--no-design", "--no-report"],
         capture_output=True, text=True, timeout=20, cwd=ROOT)  # the timeout guards a hang
 
 

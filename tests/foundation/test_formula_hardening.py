@@ -314,8 +314,9 @@ def test_cli_exits_2_naming_the_key(tmp_path, capsys, key, value, path):
     arm = matrices_dict()["arm"] | {key: value}
     config = tmp_path / "case.toml"
     config.write_text(_toml_with_arm(arm), encoding="utf-8")
-    assert main([str(config), "--out", str(tmp_path / "out"), "--quiet", "--no-sim",
-                 "--no-design", "--no-maps", "--no-audit", "--no-report"]) == 2
+    assert main([str(config), "--out", str(tmp_path / "out"), "--quiet",
+                 "--no-stability", "--no-sim", "--no-design", "--no-maps", "--no-audit",
+                 "--no-report"]) == 2
     err = capsys.readouterr().err
     assert f"bad configuration: {path}: " in err
     assert "Traceback" not in err
@@ -350,3 +351,30 @@ def test_expanded_terms_estimate():
     assert expanded_terms((q1 + q2) * (q1 - q2 + 1)) == 6
     assert expanded_terms((q1 + q2 + 1) ** 3) == 10          # C(5, 3) monomials
     assert expanded_terms(sp.sin((q1 + 1) * (q2 + 1))) == 4  # the argument is expanded too
+
+
+def test_the_deadline_never_raises_where_the_garbage_collector_would_swallow_it():
+    """An alarm that lands in a finalizer or a weakref callback is put off (Python would
+    report the exception as "ignored" and carry on), and raised in ordinary code."""
+    import sys
+    import weakref
+
+    seen = {}
+
+    class Finalized:
+        def __del__(self):
+            seen["__del__"] = deadline._swallows_exceptions(sys._getframe())
+
+    class Target:
+        pass
+
+    Finalized()
+    target = Target()
+    weakref.finalize(target, lambda: seen.setdefault(
+        "callback", deadline._swallows_exceptions(sys._getframe())))
+    cache = weakref.WeakValueDictionary()
+    cache["t"] = target
+    del target
+    assert seen["__del__"] is True and seen["callback"] is True
+    assert deadline._swallows_exceptions(sys._getframe()) is False
+    assert "t" not in cache

@@ -23,7 +23,7 @@ import pytest
 
 from tests.conftest import EXAMPLES
 
-FAST = ["--no-sim", "--no-maps", "--no-audit", "--no-design", "--no-report"]
+FAST = ["--no-stability", "--no-sim", "--no-maps", "--no-audit", "--no-design", "--no-report"]
 GUARD = 120.0  # seconds before a test gives up on a stage it waits for
 
 
@@ -184,10 +184,11 @@ def test_an_output_folder_that_cannot_be_used_is_bad_input(tmp_path, where):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("stage, flags", [
-    ("[simulate]", ["--no-maps", "--no-audit", "--no-design", "--no-report"]),
-    ("[    maps]", ["--no-sim", "--no-audit", "--no-design", "--no-report"]),
-    ("[  report]", ["--no-sim", "--no-maps", "--no-audit", "--no-design"]),
-    ("[   audit]", ["--no-sim", "--no-maps", "--no-design", "--no-report"]),
+    ("[stability]", ["--no-sim", "--no-maps", "--no-audit", "--no-design", "--no-report"]),
+    ("[simulate]", ["--no-stability", "--no-maps", "--no-audit", "--no-design", "--no-report"]),
+    ("[    maps]", ["--no-stability", "--no-sim", "--no-audit", "--no-design", "--no-report"]),
+    ("[  report]", ["--no-stability", "--no-sim", "--no-maps", "--no-audit", "--no-design"]),
+    ("[   audit]", ["--no-stability", "--no-sim", "--no-maps", "--no-design", "--no-report"]),
 ])
 @pytest.mark.parametrize("how", [signal.SIGINT, signal.SIGKILL])
 def test_every_long_stage_stops_on_a_signal(tmp_path, stage, flags, how):

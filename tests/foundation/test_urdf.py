@@ -325,8 +325,9 @@ def test_relative_paths_resolve_against_the_config_folder(tmp_path, monkeypatch)
     # and the CLI run from another folder
     from rnpid_verify.cli import main
 
-    assert main([str(cfg), "--out", str(tmp_path / "out"), "--quiet", "--no-sim", "--no-maps",
-                 "--no-audit", "--no-design", "--no-report"]) in (0, 1)
+    assert main([str(cfg), "--out", str(tmp_path / "out"), "--quiet",
+                 "--no-stability", "--no-sim", "--no-maps", "--no-audit", "--no-design",
+                 "--no-report"]) in (0, 1)
 
 
 def test_the_urdf_reader_loads_only_for_urdf_configs():
