@@ -144,8 +144,8 @@ def basin_output_step(t_final: float) -> float:
     return max(BASIN_DT_OUTPUT, float(t_final) / BASIN_MAX_INTERVALS)
 
 
-def basin_starts(config: Config, region: Region, resting_q: Sequence[np.ndarray]
-                 ) -> tuple[tuple[np.ndarray, np.ndarray], np.ndarray]:
+def basin_starts(config: Config, region: Region, resting_q: Sequence[np.ndarray],
+                 intended: int | None = 0) -> tuple[tuple[np.ndarray, np.ndarray], np.ndarray]:
     """The grid of the basin map and its starts.
 
     Parameters
@@ -155,8 +155,9 @@ def basin_starts(config: Config, region: Region, resting_q: Sequence[np.ndarray]
     region : Region
         Ω; the grid spans ``region.box`` in joints 0 and 1, end points included.
     resting_q : sequence of array_like
-        The resting points; with n > 2 joints, joints 2.. of every start are those of
-        ``resting_q[0]``.
+        The resting points; with n > 2 joints, joints 2.. of every start are those of the
+        intended equilibrium ``resting_q[intended]`` (of the middle of Ω's box when there is
+        none).
 
     Returns
     -------
@@ -167,13 +168,18 @@ def basin_starts(config: Config, region: Region, resting_q: Sequence[np.ndarray]
     n = region.dim
     if n < 2:
         raise ValueError(f"basin map: needs at least two joints, got {n}")
-    if n > 2 and not len(resting_q):
+    if n > 2 and intended is not None and not len(resting_q):
         raise ValueError("basin map: with more than two joints the other joints are held at "
-                         "resting_q[0], but no resting point was given")
+                         "the intended resting point, but no resting point was given")
     res = config.stability.basin_resolution
     lo, hi = region.box.lower, region.box.upper
     values = (np.linspace(lo[0], hi[0], res), np.linspace(lo[1], hi[1], res))
-    base = np.asarray(resting_q[0], dtype=float).ravel() if n > 2 else np.zeros(n)
+    if n == 2:
+        base = np.zeros(n)
+    elif intended is not None:
+        base = np.asarray(resting_q[intended], dtype=float).ravel()
+    else:                                   # no equilibrium at x_d: the middle of Ω's box
+        base = (np.asarray(lo, float) + np.asarray(hi, float)) / 2
     starts = np.tile(base, (res * res, 1))
     starts[:, 0] = np.repeat(values[0], res)
     starts[:, 1] = np.tile(values[1], res)
@@ -290,7 +296,7 @@ def basin_map(config: Config, model: ArmModel, region: Region,
     t_final, tolerance = float(st.basin_t_final), float(st.basin_tolerance)
     dt_output = basin_output_step(t_final)
     t_out = output_grid(t_final, dt_output)
-    values, starts = basin_starts(config, region, rest)
+    values, starts = basin_starts(config, region, rest, intended)
     total = starts.shape[0]
     inside = region.feasible_mask(starts)
     outcome = np.full(total, int(BasinOutcome.START_OUTSIDE), dtype=int)

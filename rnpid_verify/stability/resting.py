@@ -240,12 +240,24 @@ class _Mode:
         return None if None in verdicts else True
 
 
-def _solve(mode: _Mode, lo: np.ndarray, hi: np.ndarray, budget: int, search: RestSearch):
-    """Branch and bound with Krawczyk isolation over [lo, hi]; the proved roots' boxes."""
+def _solve(mode: _Mode, lo: np.ndarray, hi: np.ndarray, budget: int, search: RestSearch,
+           seeds=()):
+    """Branch and bound with Krawczyk isolation over [lo, hi]; the proved roots' boxes.
+    ``seeds``: points to start Newton from before the search (known solutions are then
+    isolated even when the budget runs out before the search reaches them)."""
     F, JF, excluded = mode.F, mode.JF, mode.excluded
     scale = hi - lo
     start = search.boxes
     roots: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []   # (root, lo, hi)
+    for seed in seeds:
+        y = _newton(F, JF, np.asarray(seed, float), scale)
+        if y is None or not (np.all(y >= lo) and np.all(y <= hi)) or \
+                any(np.all(y >= rlo) and np.all(y <= rhi) for _, rlo, rhi in roots):
+            continue
+        for r in KRAWCZYK_RADII:
+            if krawczyk(F, JF, y - r * scale, y + r * scale):
+                roots.append((y, y - r * scale, y + r * scale))
+                break
     stack = [(lo.copy(), hi.copy(), 0)]
     while stack:
         blo, bhi, tried = stack.pop()
@@ -322,13 +334,16 @@ def _modes(field: LoopField):
 
 def find_resting_points(field: LoopField, joint_lo, joint_hi, budget: int) -> RestSearch:
     """Every resting point of the nominal loop in the joint box, each isolated, and whether
-    the search proved there is no other (``complete``); ``budget`` boxes per mode."""
+    the search proved there is no other (``complete``); ``budget`` boxes per mode. The
+    inverse-kinematics solutions of x_d (and their 2π copies in the box) seed the mode
+    x̃ = 0."""
     lo, hi = np.asarray(joint_lo, float), np.asarray(joint_hi, float)
     search = RestSearch()
     for drifting in _modes(field):
         mode = _Mode(field, drifting)
         before = search.boxes
-        for y, ulo, uhi in _solve(mode, lo, hi, budget, search):
+        seeds = () if drifting else _ik_seeds(field, lo, hi)
+        for y, ulo, uhi in _solve(mode, lo, hi, budget, search, seeds):
             klo, khi = _tight(mode.F, mode.JF, y, ulo, uhi)
             q = [ball(a, b) for a, b in zip(klo, khi)]
             ok = mode.valid(q)
@@ -344,6 +359,19 @@ def find_resting_points(field: LoopField, joint_lo, joint_hi, budget: int) -> Re
             search.rests.append(_rest(field, mode, y, q))
         search.per_mode[_mode_name(drifting)] = search.boxes - before
     return search
+
+
+def _ik_seeds(field: LoopField, lo: np.ndarray, hi: np.ndarray) -> list[np.ndarray]:
+    out = []
+    for z in field.model.inverse_kinematics([float(v.mid()) for v in field.x_d]):
+        z = np.asarray(z, float)
+        for ks in itertools.product(*[range(math.floor((lo[i] - z[i]) / (2 * math.pi)),
+                                            math.ceil((hi[i] - z[i]) / (2 * math.pi)) + 1)
+                                      for i in range(z.size)]):
+            zz = z + 2 * math.pi * np.asarray(ks)
+            if np.all(zz >= lo) and np.all(zz <= hi):
+                out.append(zz)
+    return out
 
 
 def _rest(field: LoopField, mode: _Mode, y: np.ndarray, q) -> Rest:

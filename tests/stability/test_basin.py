@@ -232,8 +232,10 @@ def test_more_joints_hold_the_others_at_q_e_and_bad_input_raises(certified):
     np.testing.assert_array_equal(v1, [0.0, 1.0, 2.0])
     assert starts.shape == (9, 3) and np.all(starts[:, 2] == 0.25)
     np.testing.assert_array_equal(starts[5], [0.5, 2.0, 0.25])
-    with pytest.raises(ValueError, match="resting_q\\[0\\]"):
+    with pytest.raises(ValueError, match="intended resting point"):
         basin_starts(config, cube, [])
+    _, centred = basin_starts(_with_basin(config, basin_resolution=3), cube, [], intended=None)
+    assert np.all(centred[:, 2] == 1.5)          # no equilibrium at x_d: the box's middle
     with pytest.raises(ValueError, match="resting_q\\[1\\] must be 2 finite"):
         basin_map(config, model, region, [q_e, [0.1, 0.2, 0.3]])
     with pytest.raises(ValueError, match="3 coordinates for a 2-joint model"):
