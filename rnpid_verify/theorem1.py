@@ -296,6 +296,15 @@ def q33(K_p, Jhat_invT_Kv_Jhat_inv, T_s, Jhat_invT_M_Jhat_inv, mu_bar, alpha, kv
 
 
 # --- (27)-(28), (48)-(50) and (52)-(54): at q_e, in ball arithmetic ------------------------------
+def gravity_integral_term(Jhat, g, K_I, gravity_scale=None):
+    """s_I = K_I⁻¹Ĵ⁻ᵀ(ĝ − g), the integral term with which the loop holds q at rest with
+    x̃ = 0: at q_e it is s_I(w₀) of (27) (ĝ = 0) or of (50) (ĝ = ``gravity_scale``·g).
+    Arb matrices (Ĵ n×n, g n×1, K_I n×n); raises ZeroDivisionError where Ĵ or K_I is not
+    proved nonsingular."""
+    f0 = (gravity_scale - 1) * g if gravity_scale is not None else -g
+    return K_I.solve(Jhat.transpose().solve(f0))
+
+
 def integral_requirement(Jhat_e, g_e, K_I, disturbance_bound, gravity_scale=None) -> list:
     """|s′_I,i| per axis: the level the integral action must reach at the equilibrium.
 
@@ -306,8 +315,7 @@ def integral_requirement(Jhat_e, g_e, K_I, disturbance_bound, gravity_scale=None
     g(q_e) n×1, K_I n×n) and arb balls d_j; returns arb balls."""
     n = Jhat_e.nrows()
     G = K_I.solve(Jhat_e.transpose().inv())
-    f0 = (gravity_scale - 1) * g_e if gravity_scale is not None else -g_e
-    center = G * f0
+    center = gravity_integral_term(Jhat_e, g_e, K_I, gravity_scale)
     return [abs(center[i, 0]) + sum((abs(G[i, j]) * disturbance_bound[j] for j in range(n)),
                                     0 * center[i, 0]) for i in range(n)]
 

@@ -32,6 +32,7 @@ from flint import arb, arb_mat
 from ..derivations.codegen import to_arb
 from ..derivations.model import ArmModel
 from ..sim.controllers import ControllerSpec
+from ..theorem1 import gravity_integral_term
 
 __all__ = ["LoopField", "Enclosure", "ball", "slope_ball"]
 
@@ -181,7 +182,8 @@ class LoopField:
 
     def needed_integral(self, q: list[arb]):
         """h(q) = K_I⁻¹(Ĵ⁻ᵀ(ĝ − g) − K_p σ(x̃)): the integral term s_I with which the loop
-        rests at q (τ = g), and its Jacobian ∂h/∂q; None where Ĵ or K_I is not proved
+        rests at q (τ = g; its first part is (27)'s, :func:`~rnpid_verify.theorem1.
+        gravity_integral_term`), and its Jacobian ∂h/∂q; None where Ĵ or K_I is not proved
         nonsingular over the balls. Also x̃ and g."""
         n = self.n
         xt = self.task_error(q)
@@ -189,8 +191,9 @@ class LoopField:
         b = -g if self.gravity_scale is None else g * (self.gravity_scale - 1)
         Jh = self._square(self._Jh(*q))
         try:
-            Ups = Jh.transpose().solve(b)
-            h = self.K_I.solve(Ups - self.K_p * _col(self._p_term(xt)))
+            h = (gravity_integral_term(Jh, g, self.K_I, self.gravity_scale)
+                 - self.K_I.solve(self.K_p * _col(self._p_term(xt))))
+            Ups = Jh.transpose().solve(b)          # Ĵ⁻ᵀ(ĝ − g), for the derivative
         except ZeroDivisionError:
             return None, None, xt, g
         J = self._square(self._J(*q))

@@ -257,3 +257,22 @@ def test_schb_unbounded_integral_has_only_equilibria_and_numpy_agrees():
         lam = np.linalg.eigvals(np.asarray(A(np.concatenate([e.q, np.zeros(n), e.w])))).real
         expected = StabilityStatus.PROVED if lam.max() < 0 else StabilityStatus.REFUTED
         assert e.local_stability.status is expected
+
+
+def test_the_integral_term_at_rest_is_27s_and_decides_whether_x_d_can_be_held(case1):
+    """At q_e the stage's needed integral term is s_I(w₀) = −K_I⁻¹Ĵ⁻ᵀg of (27), computed
+    here with NumPy from the model's own matrices; on Case 1 it exceeds m_Iε_I = 15 on an
+    axis, which is why the search finds no equilibrium at x_d."""
+    from flint import arb
+
+    config, model, result = case1
+    field = loop_field(model, ControllerSpec.from_config(config, config.controller.law))
+    q_e = np.asarray(_verification(config, model).equilibrium.center)
+    h = field.needed_integral([arb(float(v)) for v in q_e])[0]
+    n = model.n
+    Jh = model.numpy("Jhat")(*q_e).reshape(n, n)
+    g = model.numpy("g")(*q_e).reshape(n)
+    expected = -np.linalg.solve(config.gains()["K_I"], np.linalg.solve(Jh.T, g))
+    assert np.allclose([float(h[i, 0].mid()) for i in range(n)], expected, rtol=1e-12)
+    assert np.abs(expected).max() > field.s_I_bound(0)
+    assert not any(e.kind is RestKind.EQUILIBRIUM for e in result.equilibria)
