@@ -139,17 +139,18 @@ class _Mode:
         return self._G(h, xt)
 
     def JF(self, q) -> arb_mat:
+        return self._jacobian(q, self.field.needed_integral(q)[1])
+
+    def _jacobian(self, q, dh) -> arb_mat:
+        """∂G/∂q over the balls: J's rows on the still axes, ∂h/∂q's on the drifting ones."""
         n = self.n
-        h, dh, xt, _ = self.field.needed_integral(q)
         out = arb_mat(n, n)
-        J = None
+        J = arb_mat(n, n, self.field._J(*q)) if self.still else None
         for i in range(n):
             for k in range(n):
                 if i in self.drifting:
                     out[i, k] = arb("0 +/- inf") if dh is None else dh[i, k]
                 else:
-                    if J is None:
-                        J = arb_mat(n, n, self.field._J(*q))
                     out[i, k] = J[i, k]
         return out
 
@@ -189,7 +190,7 @@ class _Mode:
             if i not in self.drifting and hi.abs_lower() > self.S[i]:
                 return True
         c = [arb(b.mid()) for b in q]
-        enclosure = self.F(c) + self.JF(q) * arb_mat([[b - m] for b, m in zip(q, c)])
+        enclosure = self.F(c) + self._jacobian(q, dh) * arb_mat([[b - m] for b, m in zip(q, c)])
         return any(not enclosure[k, 0].contains(0) for k in range(self.n))
 
     def _balance_has_no_integral_term(self, q) -> bool:
