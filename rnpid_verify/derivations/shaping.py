@@ -129,6 +129,26 @@ class ShapingFunction:
         return _arb_secant(self.shape, arb(a_hi), r, e).union(
             _arb_secant(self.shape, arb(a_lo), r, e))
 
+    def jet_ball(self, i: int, x: arb) -> tuple[arb, arb, arb] | None:
+        """Enclosures of s_i, s_i′ and s_i″ over the ball x, or ``None`` when x holds a
+        point where s_i is not twice differentiable (a kink of saturation, the ends
+        |x| = ε of sine's zone): what a second-order Taylor form of s_i∘D needs."""
+        r, e = arb(repr(self.rho[i])), self.eps[i]
+        if math.isinf(e):
+            return r * x, r, arb(0)
+        e_ = arb(repr(e))
+        if self.shape == "tanh":
+            th = (x / e_).tanh()
+            return r * e_ * th, r * (1 - th * th), -2 * r / e_ * th * (1 - th * th)
+        if x > e_ or x < -e_:  # wholly in a flat zone
+            return arb(_arb_entry(self.shape, x, self.rho[i], e)), arb(0), arb(0)
+        if not (x < e_ and x > -e_):  # x straddles a kink
+            return None
+        if self.shape == "saturation":
+            return r * x, r, arb(0)
+        k = arb.pi() / (2 * e_)
+        return (r / k * (k * x).sin(), r * (k * x).cos(), -r * k * (k * x).sin())
+
     def slope_set(self, i: int) -> tuple[float, ...] | tuple[str, float, float]:
         """The values the i-th diagonal entry of T_s can take: a finite set for saturation
         ({0, ρ}), an interval ("interval", lo, hi) otherwise (tanh: (0, ρ]; sine: [0, ρ])."""

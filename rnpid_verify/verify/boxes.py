@@ -100,14 +100,17 @@ class Box:
         """``upper - lower`` (float; rounded to nearest)."""
         return self.upper - self.lower
 
-    def split(self, scale: Sequence[float] | np.ndarray | None = None) -> tuple[Box, Box]:
-        """Bisect the widest dimension.
+    def split(self, scale: Sequence[float] | np.ndarray | None = None,
+              axis: int | None = None) -> tuple[Box, Box]:
+        """Bisect the widest dimension (or ``axis``).
 
         Parameters
         ----------
         scale : array_like of float, optional
             Per-dimension scale: the dimension with the largest ``widths / scale`` is cut.
             Non-positive scales are treated as 1.
+        axis : int, optional
+            The dimension to cut instead.
 
         Returns
         -------
@@ -122,7 +125,7 @@ class Box:
                 raise ValueError(f"Box.split: scale has shape {s.shape}, expected {w.shape}")
             s = np.where(s > 0, s, 1.0)
             w = w / s
-        k = int(np.argmax(w))
+        k = int(np.argmax(w)) if axis is None else int(axis)
         cut = float(self.mid[k])
         up1 = self.upper.copy()
         up1[k] = cut

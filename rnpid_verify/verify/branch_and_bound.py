@@ -25,7 +25,7 @@ import casadi as ca
 import numpy as np
 
 from .boxes import Box, Classification, Region
-from .enclosure import RatioFunction, SymmetricMatrixFunction
+from .enclosure import BoxBound, RatioFunction, SymmetricMatrixFunction
 
 __all__ = [
     "SupResult", "InfResult", "maximize", "minimize", "LambdaMaxRefiner",
@@ -109,18 +109,45 @@ class InfResult:
     upper_rigorous: bool = False
 
 
-def _safe_bound(upper_bound: Callable[[Box], float], box: Box) -> float:
+def _safe_bound(upper_bound: Callable[[Box], float | BoxBound], box: Box) -> float:
     """``upper_bound(box)``, or ``inf`` (no bound) when it fails or is not a number.
 
     A bound of ``-inf`` would drop the box from the search; for a real function that is only
     true of a box outside the region, which :meth:`Region.classify` decides rigorously, so
     ``-inf`` (e.g. a float overflow of a huge negative ball) bounds nothing here.
     """
+    return _safe_box_bound(upper_bound, box).value
+
+
+def _safe_box_bound(upper_bound: Callable[[Box], float | BoxBound], box: Box) -> BoxBound:
+    """:func:`_safe_bound` keeping the bound's preferred axis of bisection."""
     try:
-        u = float(upper_bound(box))
+        b = upper_bound(box)
+        b = b if isinstance(b, BoxBound) else BoxBound(float(b))
     except ArithmeticError:  # e.g. a ball division by zero in user code
-        return math.inf
-    return u if math.isfinite(u) else math.inf
+        return BoxBound(math.inf)
+    return b if math.isfinite(b.value) else BoxBound(math.inf)
+
+
+def _negated(bound: Callable[[Box], float | BoxBound]) -> Callable[[Box], BoxBound]:
+    """``-bound``, keeping its preferred axis."""
+    def negative(box: Box) -> BoxBound:
+        b = bound(box)
+        return BoxBound(-b.value, b.split) if isinstance(b, BoxBound) else BoxBound(-b)
+    return negative
+
+
+# A bound's preferred axis is bisected unless the box is this much thinner along it than
+# along its widest axis (relative to the region): then the widest is, so that no box can
+# turn into a needle while the others stay wide.
+_MAX_ASPECT = 2.0**16
+
+
+def _bisect(box: Box, split: int | None, scale: np.ndarray) -> tuple[Box, Box]:
+    rel = box.widths / scale
+    if split is not None and rel[split] * _MAX_ASPECT >= rel.max():
+        return box.split(axis=split)
+    return box.split(scale)
 
 
 def _safe_values(values: Callable[[np.ndarray], np.ndarray], Z: np.ndarray) -> np.ndarray:
@@ -239,22 +266,24 @@ def _finish(upper: float, open_boxes: bool, best: _Incumbent,
                      lower_rigorous=rigorous)
 
 
-def maximize(upper_bound: Callable[[Box], float],
+def maximize(upper_bound: Callable[[Box], float | BoxBound],
              values: Callable[[np.ndarray], np.ndarray],
              region: Region, *,
              rel_tol: float = 1e-3, abs_tol: float = 1e-12, box_budget: int = 20000,
              samples: int = 4096,
              local_refine: Callable[[np.ndarray], np.ndarray] | None = None,
              point_lower: Callable[[np.ndarray], float] | None = None,
-             boundary_upper_bound: Callable[[Box], float] | None = None,
+             boundary_upper_bound: Callable[[Box], float | BoxBound] | None = None,
              seed: int = 0, min_rel_width: float = _MIN_REL_WIDTH,
              upper_cap: Callable[[], float | None] | None = None) -> SupResult:
     """Rigorous best-first branch and bound for ``sup_{z in region} f(z)``.
 
     Parameters
     ----------
-    upper_bound : callable Box -> float
-        Rigorous upper bound of ``f`` over a box (``inf``/NaN allowed: no bound).
+    upper_bound : callable Box -> float or BoxBound
+        Rigorous upper bound of ``f`` over a box (``inf``/NaN allowed: no bound); a
+        :class:`~.enclosure.BoxBound` also names the axis along which the box is bisected
+        when it is split (by default its widest, relative to the region's box).
     values : callable (N, d) ndarray -> (N,) ndarray
         Float values of ``f`` (vectorised); non-finite values are ignored.
     region : Region
@@ -312,8 +341,9 @@ def maximize(upper_bound: Callable[[Box], float],
     root_bound = (boundary_upper_bound if (cls0 is Classification.BOUNDARY
                                            and boundary_upper_bound is not None)
                   else upper_bound)
-    heap: list[tuple[float, int, Box, Classification]] = []
-    heapq.heappush(heap, (-_safe_bound(root_bound, box0), 0, box0, cls0))
+    heap: list[tuple[float, int, Box, Classification, int | None]] = []
+    root = _safe_box_bound(root_bound, box0)
+    heapq.heappush(heap, (-root.value, 0, box0, cls0, root.split))
     boxes, counter = 1, 1
     pending: list[np.ndarray] = []
 
@@ -346,11 +376,11 @@ def maximize(upper_bound: Callable[[Box], float],
             else:
                 message = f"box budget ({box_budget}) spent"
             break
-        _, _, box, cls = heapq.heappop(heap)
-        children = box.split(scale)
+        _, _, box, cls, split = heapq.heappop(heap)
+        children = _bisect(box, split, scale)
         if (np.max(box.widths / scale) <= min_rel_width
                 or any(np.array_equal(c.widths, box.widths) for c in children)):
-            heapq.heappush(heap, (-top, counter, box, cls))
+            heapq.heappush(heap, (-top, counter, box, cls, split))
             message = "a box too small to split still holds the largest bound"
             break
         for child in children:
@@ -367,9 +397,10 @@ def maximize(upper_bound: Callable[[Box], float],
                     pending.extend(piece.vertex_points())
                 if boundary_upper_bound is not None:
                     bound = boundary_upper_bound
-            cub = min(_safe_bound(bound, child), top)  # the parent's bound covers it
+            cb = _safe_box_bound(bound, child)
+            cub = min(cb.value, top)  # the parent's bound covers it
             boxes += 1
-            heapq.heappush(heap, (-cub, counter, child, ccls))
+            heapq.heappush(heap, (-cub, counter, child, ccls, cb.split))
             counter += 1
             pending.append(child.mid)
         if len(pending) >= _CENTRE_BATCH:
@@ -384,11 +415,11 @@ def maximize(upper_bound: Callable[[Box], float],
     return _finish(upper, bool(heap), best, point_lower, boxes, message, rel_tol, abs_tol)
 
 
-def minimize(lower_bound: Callable[[Box], float],
+def minimize(lower_bound: Callable[[Box], float | BoxBound],
              values: Callable[[np.ndarray], np.ndarray],
              region: Region, *,
              point_upper: Callable[[np.ndarray], float] | None = None,
-             boundary_lower_bound: Callable[[Box], float] | None = None,
+             boundary_lower_bound: Callable[[Box], float | BoxBound] | None = None,
              **kwargs) -> InfResult:
     """Rigorous ``inf_{z in region} f(z)`` by :func:`maximize` of ``-f``.
 
@@ -397,10 +428,10 @@ def minimize(lower_bound: Callable[[Box], float],
     ``boundary_upper_bound``; other keywords as in :func:`maximize` (``local_refine`` must
     then *minimise* ``f``).
     """
-    r = maximize(lambda b: -lower_bound(b), lambda Z: -np.asarray(values(Z), dtype=float),
+    r = maximize(_negated(lower_bound), lambda Z: -np.asarray(values(Z), dtype=float),
                  region,
                  point_lower=(lambda z: -point_upper(z)) if point_upper is not None else None,
-                 boundary_upper_bound=((lambda b: -boundary_lower_bound(b))
+                 boundary_upper_bound=(_negated(boundary_lower_bound)
                                        if boundary_lower_bound is not None else None),
                  **kwargs)
     return InfResult(lower=None if r.upper is None else -r.upper, upper=-r.lower,
@@ -497,9 +528,9 @@ def sup_lambda_max(fn: SymmetricMatrixFunction, region: Region, *, local: bool =
     (``local=True``) and a rigorous lower bound at the witness."""
     _check_symbols(fn.symbols, region)
     refine = LambdaMaxRefiner(fn.casadi, region, sense="max") if local else None
-    return maximize(fn.lambda_max_upper, fn.lambda_max_values, region, local_refine=refine,
+    return maximize(fn.lambda_max_bound, fn.lambda_max_values, region, local_refine=refine,
                     point_lower=lambda z: fn.lambda_max_at(z).lower,
-                    boundary_upper_bound=lambda b: fn.lambda_max_upper(b, region),
+                    boundary_upper_bound=lambda b: fn.lambda_max_bound(b, region),
                     upper_cap=lambda: _reduced_bound(fn, region, 1, kwargs), **kwargs)
 
 
@@ -508,10 +539,18 @@ def inf_lambda_min(fn: SymmetricMatrixFunction, region: Region, *, local: bool =
     """``inf_{z in region} lambda_min(S(z))``, the mirror of :func:`sup_lambda_max`."""
     _check_symbols(fn.symbols, region)
     refine = LambdaMaxRefiner(fn.casadi, region, sense="min") if local else None
-    return minimize(fn.lambda_min_lower, fn.lambda_min_values, region, local_refine=refine,
+    return minimize(_lower_bound_of(fn), fn.lambda_min_values, region, local_refine=refine,
                     point_upper=lambda z: fn.lambda_min_at(z).upper,
-                    boundary_lower_bound=lambda b: fn.lambda_min_lower(b, region),
+                    boundary_lower_bound=lambda b: _lower_bound_of(fn)(b, region),
                     upper_cap=lambda: _reduced_bound(fn, region, -1, kwargs), **kwargs)
+
+
+def _lower_bound_of(fn: SymmetricMatrixFunction):
+    """``fn.lambda_min_lower`` as a :class:`~.enclosure.BoxBound` with its preferred axis."""
+    def lower(box: Box, region: Region | None = None) -> BoxBound:
+        b = fn.lambda_min_bound(box, region)
+        return BoxBound(-b.value, b.split)
+    return lower
 
 
 def _reduced_bound(fn: SymmetricMatrixFunction, region: Region, sign: int,
@@ -540,6 +579,6 @@ def _reduced_bound(fn: SymmetricMatrixFunction, region: Region, sign: int,
 def sup_ratio(fn: RatioFunction, region: Region, **kwargs) -> SupResult:
     """``sup_{z in region, z != z_e} ||N(z)|| / ||sigma(D(z))||`` (no local refinement)."""
     _check_symbols(fn.symbols, region)
-    return maximize(fn.ratio_upper, fn.ratio_values, region,
+    return maximize(fn.ratio_bound, fn.ratio_values, region,
                     point_lower=lambda z: fn.ratio_at(z).lower,
-                    boundary_upper_bound=lambda b: fn.ratio_upper(b, region), **kwargs)
+                    boundary_upper_bound=lambda b: fn.ratio_bound(b, region), **kwargs)

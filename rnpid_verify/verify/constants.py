@@ -23,6 +23,7 @@ from flint import arb
 from .. import theorem1
 from ..certificate import ConstantBound
 from ..config import Config
+from ..derivations.codegen import to_arb
 from ..derivations.model import ArmModel, exact
 from ..derivations.quantities import Quantities, symmetric_part
 from ..derivations.shaping import ShapingFunction
@@ -49,6 +50,9 @@ class _AxisShaping:
 
     def secant_ball(self, x: arb) -> arb:
         return self.shaping.secant_ball(self.i, x)
+
+    def jet_ball(self, x: arb) -> tuple[arb, arb, arb] | None:
+        return self.shaping.jet_ball(self.i, x)
 
     def values(self, x: np.ndarray) -> np.ndarray:
         full = np.zeros((self.shaping.n,) + np.shape(x))
@@ -237,13 +241,14 @@ class ConstantsEngine:
 
     def k_j(self) -> ConstantBound:
         N = self._at_qe(self._jacobian_term())
-        at_qe = N.subs(dict(zip(self.model.q, [sp.Rational(float(v)) for v in self.q_e])))
-        if any(abs(float(e)) > 1e-12 for e in at_qe):
+        # The term at q = q_e, in ball arithmetic (float() of the SymPy value is far slower).
+        at_qe = to_arb(self.model.q, N)(*(arb(float(v)) for v in self.q_e))
+        if not all(e.contains(0) for e in at_qe):
             return self._store("k_j", ConstantBound(
                 None, math.inf, list(map(float, self.q_e)), "analysis at q_e", False,
                 detail=f"k_j of (11) read as printed (verify.k_j_form = 'printed'): the term "
-                       f"is {[float(e) for e in at_qe]} ≠ 0 at q = q_e, where x̃ = 0, so no "
-                       f"finite k_j exists"))
+                       f"is {[float(e.mid()) for e in at_qe]} ≠ 0 at q = q_e, where x̃ = 0, "
+                       f"so no finite k_j exists"))
         return self._ratio("k_j", self._jacobian_term(), None,
                            "k_j of (11): sup over Ω of ‖Ĵ⁻ᵀ(q)[I − Ĵᵀ(q)Ĵ⁻ᵀ(q_e)]g(q_e)‖ / ‖x̃‖")
 

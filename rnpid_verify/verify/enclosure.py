@@ -7,7 +7,8 @@ ratios of functions given as SymPy expressions.
   a CasADi function for local optimisation. Scalars are 1x1 matrices and norms are
   ``lambda_max`` of :func:`norm_embedding`.
 * :class:`RatioFunction` -- ``z -> ||N(z)|| / ||sigma(D(z))||`` with a removable 0/0 at a
-  point ``z_e``, bounded by the better of direct ball evaluation and a mean-value form.
+  point ``z_e``, bounded by the best of direct ball evaluation, a mean-value form and a
+  second-order Taylor form of ``||N||^2 - t ||sigma(D)||^2``.
 
 Every formula is compiled once, at construction, through
 :mod:`rnpid_verify.derivations.codegen`; no SymPy work happens per box.
@@ -17,7 +18,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -40,7 +41,7 @@ from .rigorous_linalg import (
 )
 
 __all__ = [
-    "PointBounds", "SymmetricMatrixFunction", "norm_embedding", "Shaping", "IdentityShaping",
+    "BoxBound", "PointBounds", "SymmetricMatrixFunction", "norm_embedding", "Shaping", "IdentityShaping",
     "RatioFunction",
 ]
 
@@ -50,6 +51,34 @@ _MAX_TAYLOR_VERTICES = 2**8
 # Functions whose derivatives the Taylor form cannot use (not C^2, or not printable).
 _NON_SMOOTH = (sp.Abs, sp.Min, sp.Max, sp.Piecewise, sp.sign, sp.Heaviside, sp.floor,
                sp.ceiling)
+
+
+@dataclass(frozen=True)
+class BoxBound:
+    """A rigorous bound over a box, and the axis whose bisection should shrink its
+    overestimate most (``None``: no preference, bisect the widest)."""
+
+    value: float
+    split: int | None = None
+
+
+def remainder_split(magnitudes: Sequence[float], pairs: Sequence[tuple[int, int]],
+                    d: int) -> int | None:
+    """The axis to bisect for a Taylor form whose remainder is ``sum_p magnitudes[p]`` over
+    the pairs ``(j, k)``, ``j <= k`` (each term already weighted by the box's
+    ``|delta_j delta_k|``): halving axis k cuts its diagonal term by 3/4 and its
+    off-diagonal terms by 1/2. ``None`` when nothing is known."""
+    gain = [0.0] * d
+    for m, (j, k) in zip(magnitudes, pairs):
+        if not math.isfinite(m):
+            return None
+        if j == k:
+            gain[j] += 0.75 * m
+        else:
+            gain[j] += 0.5 * m
+            gain[k] += 0.5 * m
+    best = max(range(d), key=gain.__getitem__)
+    return best if gain[best] > 0 else None
 
 
 @dataclass(frozen=True)
@@ -245,28 +274,28 @@ class SymmetricMatrixFunction:
         return PointBounds(-pb.value, -pb.upper, -pb.lower)
 
     # ------------------------------------------------------------------ bounds
-    def _upper(self, box: Box, sign: int, region: Region | None) -> float:
+    def _upper(self, box: Box, sign: int, region: Region | None) -> BoxBound:
         if box.dim != self._d:
             raise ValueError(f"box has dimension {box.dim}, expected {self._d}")
         vertices = None
         if region is not None and region.has_linear_constraints:
             piece = region.linear_piece(box)
             if piece is None:
-                return -math.inf  # no point of the region: the supremum of nothing
+                return BoxBound(-math.inf)  # no point of the region: sup of nothing
             box, vertices = piece.box, piece.vertex_balls()
         bb = box.arb()
         if not self._taylor:
-            return lambda_max_upper_sym(self._full(self._arb_values(*bb), sign))
+            return BoxBound(lambda_max_upper_sym(self._full(self._arb_values(*bb), sign)))
         m, d = self._m, self._d
         at_box = self._arb_box(*bb)
         naive = lambda_max_upper_sym(self._full(at_box[:m], sign))
         if not all(x.is_finite() for x in at_box):
-            return naive
+            return BoxBound(naive)
         c = box.mid
         cb = point_balls(c)
         at_c = self._arb_point(*cb)
         if not all(x.is_finite() for x in at_c):
-            return naive
+            return BoxBound(naive)
         s_c = at_c[:m]
         grad = [at_c[m * (k + 1): m * (k + 2)] for k in range(d)]
         d_lo = [arb(float(box.lower[k])) - cb[k] for k in range(d)]
@@ -275,6 +304,7 @@ class SymmetricMatrixFunction:
         # Remainder R2 = 1/2 sum_jk H_jk(xi) delta_j delta_k, entrywise over the box.
         half = arb(1) / 2
         rem = [arb(0)] * m
+        shares = []
         for p, (j, k) in enumerate(self._pairs):
             h = at_box[m * (p + 1): m * (p + 2)]
             if j == k:
@@ -284,6 +314,7 @@ class SymmetricMatrixFunction:
             else:
                 w = d_all[j] * d_all[k]
             rem = [r + hk * w for r, hk in zip(rem, h)]
+            shares.append(max(float(x.abs_upper()) for x in h) * float(w.abs_upper()))
         rem_bound = _symmetric_norm_upper(self._full(rem))
         # Affine part: lambda_max is convex in the matrix, so its maximum over the box (or
         # over the polytope of a linear piece) of delta is at a vertex.
@@ -315,13 +346,16 @@ class SymmetricMatrixFunction:
                     continue
                 lin = max(lin, lambda_max_upper_from_guess(full, float(guesses[i]), scale))
                 if lin >= naive:
-                    return naive
+                    return BoxBound(naive)
         else:
             lin = lambda_max_upper_sym(self._full(s_c, sign))
             for k in range(d):
                 gk = self._full([g * d_all[k] for g in grad[k]])
                 lin = _add_up(lin, _symmetric_norm_upper(gk))
-        return min(naive, _add_up(lin, rem_bound))
+        taylor = _add_up(lin, rem_bound)
+        if naive <= taylor:
+            return BoxBound(naive)
+        return BoxBound(taylor, remainder_split(shares, self._pairs, d))
 
     def lambda_max_upper(self, box: Box, region: Region | None = None) -> float:
         """Rigorous upper bound of ``sup_{z in box} lambda_max(S(z))``.
@@ -355,13 +389,22 @@ class SymmetricMatrixFunction:
             exact float point. ``inf`` when no finite bound is found (e.g. a pole in the
             box).
         """
+        return self._upper(box, 1, region).value
+
+    def lambda_max_bound(self, box: Box, region: Region | None = None) -> BoxBound:
+        """:meth:`lambda_max_upper` with the axis to bisect next (:class:`BoxBound`)."""
         return self._upper(box, 1, region)
+
+    def lambda_min_bound(self, box: Box, region: Region | None = None) -> BoxBound:
+        """The bound of :meth:`lambda_min_lower` negated, i.e. an upper bound of
+        ``sup -lambda_min``, with the axis to bisect next."""
+        return self._upper(box, -1, region)
 
     def lambda_min_lower(self, box: Box, region: Region | None = None) -> float:
         """Rigorous lower bound of ``inf_{z in box} lambda_min(S(z))`` (the same two forms
         applied to ``-S``); ``-inf`` when no finite bound is found, ``inf`` when ``region``
         is given and its affine constraints leave no point of the box."""
-        return -self._upper(box, -1, region)
+        return -self._upper(box, -1, region).value
 
 
 def _symmetric_norm_upper(S: list[list[arb]]) -> float:
@@ -393,6 +436,9 @@ class Shaping(Protocol):
 
     def values(self, x: np.ndarray) -> np.ndarray: ...
 
+    # Optional: ``jet_ball(x)`` -> enclosures of (sigma, sigma', sigma'') over ``x``, or
+    # ``None`` where sigma is not C^2 on ``x``; without it the Taylor form is not used.
+
 
 @dataclass(frozen=True)
 class IdentityShaping:
@@ -406,9 +452,57 @@ class IdentityShaping:
         """Exactly 1."""
         return arb(1)
 
+    def jet_ball(self, x: arb) -> tuple[arb, arb, arb]:
+        """``(x, 1, 0)``."""
+        return x, arb(1), arb(0)
+
     def values(self, x: np.ndarray) -> np.ndarray:
         """``x`` itself."""
         return np.asarray(x, dtype=float)
+
+
+def _split(values: list, *shapes: tuple[int, ...]) -> list:
+    """Consecutive pieces of a flat list: a list for a 1-tuple shape, a list of rows for a
+    2-tuple."""
+    out, o = [], 0
+    for shape in shapes:
+        if len(shape) == 1:
+            out.append(values[o:o + shape[0]])
+        else:
+            out.append([values[o + i * shape[1]:o + (i + 1) * shape[1]]
+                        for i in range(shape[0])])
+        o += math.prod(shape)
+    return out
+
+
+def _smallest_nonpositive(phi: Callable[[float], float], alpha: float, beta: float
+                          ) -> float | None:
+    """The smallest ``t >= 0`` with ``phi(t) <= 0``, to :data:`_TAYLOR_T_REL`, for the
+    convex ``phi(t) = alpha - beta t + (piecewise linear)`` of
+    :meth:`RatioFunction.taylor_upper` (floats; the caller proves the result), or
+    ``None`` when there is none."""
+    if not (math.isfinite(alpha) and beta > 0):
+        return None
+    if phi(0.0) <= 0:
+        return 0.0
+    hi = max(alpha / beta, 1e-300)
+    for _ in range(16):
+        if phi(hi) <= 0:
+            break
+        hi *= 2
+    else:
+        return None
+    lo = 0.0
+    while hi - lo > _TAYLOR_T_REL * hi:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if phi(mid) <= 0 else (mid, hi)
+    return hi
+
+
+# Relative accuracy of the Taylor form's t (well below a search's tolerance of 1e-3 on r)
+# and the margins tried when proving it: the first proves it unless rounding intervenes.
+_TAYLOR_T_REL = 1e-6
+_TAYLOR_SLACKS = (1e-9, 1e-6)
 
 
 def _column(v, what: str) -> sp.Matrix:
@@ -458,6 +552,26 @@ class RatioFunction:
         where ``[X]^-1`` is Arb's enclosure of the inverses of all members (``arb_mat.inv``),
         so the spectral-norm bound of the ball product bounds ``r(z)`` for all
         ``z in B, z != z_e`` (and hence its limit at ``z_e``). Otherwise (b) is ``inf``.
+    (c) the second-order form, valid on boxes where ``u = N`` and ``v = sigma(D)`` are C^2
+        (:meth:`taylor_upper`). For ``t >= 0`` let ``F_t(z) = ||u(z)||^2 - t ||v(z)||^2``.
+        Taylor's theorem with Lagrange remainder about the box's float centre ``m``
+        (``delta = z - m``) gives ``F_t(z) <= Phi(t)``, where
+
+            ``Phi(t) = [a - t b] + sum_k max_{delta_k} [g_k - t h_k] delta_k
+                       + [R_a - t R_b]``,
+
+        ``a = ||u(m)||^2``, ``b = ||v(m)||^2``, ``g = grad ||u||^2 (m)``, ``h = grad
+        ||v||^2 (m)`` are ball evaluations at ``m`` and ``R_a``, ``R_b`` the remainders
+        ``1/2 sum_jk d^2/dz_j dz_k (.)(B) delta_j delta_k`` with the Hessians
+        ``2 sum_i (grad u_i grad u_i^T + u_i Hess u_i)`` enclosed over the box (the same
+        for ``v``, by the chain rule through ``sigma'`` and ``sigma''``). ``Phi`` is
+        convex in ``t``; if ``Phi(t) <= 0`` (evaluated in ball arithmetic) then
+        ``||u|| <= sqrt(t) ||v||`` on the whole box, so ``sqrt(t)`` bounds ``r`` there
+        (and its limit at ``z_e``, should the box hold it). Near the maximiser this bound
+        exceeds the supremum by ``O(w^2)`` in the box width ``w``, against ``O(w)`` for
+        (a): what lets a search close a 1e-3 gap in three dimensions. On boxes near
+        ``z_e``, where ``b`` is small against the remainder, it finds no ``t`` and (b)
+        applies.
     """
 
     def __init__(self, N, D, symbols: Sequence[sp.Symbol], z_e: Sequence,
@@ -486,8 +600,17 @@ class RatioFunction:
         self._ze_float = np.array([float(e) for e in ze_exprs])
         self._N_np, self._D_np = to_numpy(syms, list(Nm)), to_numpy(syms, list(Dm))
         self._N_arb, self._D_arb = to_arb(syms, list(Nm)), to_arb(syms, list(Dm))
-        self._JN_arb = to_arb(syms, Nm.jacobian(syms))
-        self._JD_arb = to_arb(syms, Dm.jacobian(syms))
+        JN, JD = Nm.jacobian(syms), Dm.jacobian(syms)
+        self._JN_arb, self._JD_arb = to_arb(syms, JN), to_arb(syms, JD)
+        self._pairs = [(j, k) for j in range(d) for k in range(j, d)]
+        self._taylor = (not any(e.has(*_NON_SMOOTH) for e in list(Nm) + list(Dm))
+                        and all(hasattr(f, "jet_ball") for f in self._sigmas))
+        if self._taylor:
+            def hessians(J):
+                return [J[i, j].diff(syms[k]) for i in range(J.rows) for j, k in self._pairs]
+            self._taylor_point = to_arb(syms, list(Nm) + list(JN) + list(Dm) + list(JD))
+            self._taylor_box = to_arb(syms, list(Nm) + list(JN) + hessians(JN) + list(Dm)
+                                      + list(JD) + hessians(JD))
         for name, f in (("N", self._N_arb), ("D", self._D_arb)):
             if not all(b.contains(0) for b in f(*self._ze_balls)):
                 raise ValueError(f"RatioFunction: {name}(z_e) is not 0")
@@ -560,16 +683,123 @@ class RatioFunction:
         return matrix_norm_upper(Am * Xinv * Sinv)
 
     def ratio_upper(self, box: Box, region: Region | None = None) -> float:
-        """Rigorous upper bound of ``sup_{z in box, z != z_e} r(z)``: the smaller of the
-        direct and the mean-value bounds (see the class notes); ``inf`` if neither is
+        """Rigorous upper bound of ``sup_{z in box, z != z_e} r(z)``: the smallest of the
+        direct, mean-value and Taylor bounds (see the class notes); ``inf`` if none is
         finite. With ``region``, the box is first shrunk to the bounding box of its part
         that satisfies the region's affine constraints (``-inf`` if that part is empty)."""
+        return self.ratio_bound(box, region).value
+
+    def ratio_bound(self, box: Box, region: Region | None = None) -> BoxBound:
+        """:meth:`ratio_upper` with the axis to bisect next (:class:`BoxBound`)."""
         if box.dim != self._d:
             raise ValueError(f"box has dimension {box.dim}, expected {self._d}")
         if region is not None and region.has_linear_constraints:
             piece = region.linear_piece(box)
             if piece is None:
-                return -math.inf
+                return BoxBound(-math.inf)
             box = piece.box
         direct = self._direct(box.arb())[1]
-        return min(direct, self.mean_value_upper(box))
+        taylor = self._taylor_bound(box)
+        best = BoxBound(direct) if direct <= taylor.value else taylor
+        # (b)'s hull reaches from the box to z_e: worth its cost only on boxes near z_e.
+        gap = np.maximum(np.maximum(box.lower - self._ze_float, self._ze_float - box.upper), 0)
+        if np.all(gap <= box.widths) or not math.isfinite(best.value):
+            mv = self.mean_value_upper(box)
+            if mv < best.value:
+                best = BoxBound(mv)
+        return best
+
+    def _squares(self, u, Ju, Hu=None):
+        """``||u||^2`` and its gradient from ``u`` and ``grad u`` (rows); given ``Hess u``
+        (rows over the pairs ``j <= k``), the gradient and the Hessian instead."""
+        two = arb(2)
+        grad = [two * sum((ui * row[k] for ui, row in zip(u, Ju)), arb(0))
+                for k in range(self._d)]
+        if Hu is None:
+            return sum((x * x for x in u), arb(0)), grad
+        hess = [two * sum((row[j] * row[k] + ui * h[p] for ui, row, h in zip(u, Ju, Hu)),
+                          arb(0))
+                for p, (j, k) in enumerate(self._pairs)]
+        return grad, hess
+
+    def _shaped(self, D, JD, HD=None):
+        """``v = sigma(D)`` with ``grad v`` (and ``Hess v``) by the chain rule; ``None`` where
+        some ``sigma_i`` is not C^2 on its ball."""
+        v, Jv, Hv = [], [], []
+        for i, f in enumerate(self._sigmas):
+            jet = f.jet_ball(D[i])
+            if jet is None:
+                return None
+            s0, s1, s2 = jet
+            v.append(s0)
+            Jv.append([s1 * x for x in JD[i]])
+            if HD is not None:
+                Hv.append([s2 * JD[i][j] * JD[i][k] + s1 * HD[i][p]
+                           for p, (j, k) in enumerate(self._pairs)])
+        return v, Jv, Hv
+
+    def taylor_upper(self, box: Box) -> float:
+        """Bound (c) of the class notes: ``sqrt(t)`` for the smallest ``t`` found with
+        ``Phi(t) <= 0`` (``inf`` where the form does not apply or finds none)."""
+        return self._taylor_bound(box).value
+
+    def _taylor_bound(self, box: Box) -> BoxBound:
+        if not self._taylor:
+            return BoxBound(math.inf)
+        p, d, npair = self._p, self._d, len(self._pairs)
+        cb = point_balls(box.mid)
+        at_m, on_b = self._taylor_point(*cb), self._taylor_box(*box.arb())
+        if not all(x.is_finite() for x in at_m + on_b):
+            return BoxBound(math.inf)
+        parts_m = _split(at_m, (p,), (p, d), (d,), (d, d))
+        parts_b = _split(on_b, (p,), (p, d), (p, npair), (d,), (d, d), (d, npair))
+        u0, Ju0, D0, JD0 = parts_m
+        uB, JuB, HuB, DB, JDB, HDB = parts_b
+        shaped0, shapedB = self._shaped(D0, JD0), self._shaped(DB, JDB, HDB)
+        if shaped0 is None or shapedB is None:
+            return BoxBound(math.inf)
+        a, g = self._squares(u0, Ju0)
+        b, h = self._squares(*shaped0[:2])
+        _, Ha = self._squares(uB, JuB, HuB)
+        _, Hb = self._squares(*shapedB)
+        d_lo = [arb(float(box.lower[k])) - cb[k] for k in range(d)]
+        d_hi = [arb(float(box.upper[k])) - cb[k] for k in range(d)]
+        weights = []  # delta_j delta_k over the box, halved on the diagonal
+        for j, k in self._pairs:
+            if j == k:
+                top = arb(max(d_lo[j].abs_upper(), d_hi[j].abs_upper()))
+                weights.append(arb.union(arb(0), top * top) / 2)
+            else:
+                weights.append(arb.union(d_lo[j], d_hi[j]) * arb.union(d_lo[k], d_hi[k]))
+        Ra = sum((x * w for x, w in zip(Ha, weights)), arb(0))
+        Rb = sum((x * w for x, w in zip(Hb, weights)), arb(0))
+
+        def phi(t: arb) -> arb:
+            total = a - t * b + Ra - t * Rb
+            for k in range(d):
+                gk = g[k] - t * h[k]
+                lo, hi = gk * d_lo[k], gk * d_hi[k]
+                total += hi if hi.upper() > lo.upper() else lo
+            return total
+
+        # The same function in floats, for the search only: phi's upper end for t >= 0.
+        alpha = float(a.upper()) + float(Ra.upper())
+        beta = float(b.lower()) + float(Rb.lower())
+        lin = [(float(g[k].mid()), float(h[k].mid()), float(d_lo[k].mid()),
+                float(d_hi[k].mid())) for k in range(d)]
+
+        def phi_float(t: float) -> float:
+            return alpha - beta * t + sum(max((gk - t * hk) * lo, (gk - t * hk) * hi)
+                                          for gk, hk, lo, hi in lin)
+
+        t = _smallest_nonpositive(phi_float, alpha, beta)
+        if t is None:
+            return BoxBound(math.inf)
+        for slack in _TAYLOR_SLACKS:  # the float search is not rigorous; phi is
+            tt = t * (1 + slack) + 1e-300
+            if phi(arb(tt)).upper() <= 0:
+                shares = [float((x - arb(tt) * y).abs_upper()) * float(w.abs_upper())
+                          for x, y, w in zip(Ha, Hb, weights)]
+                return BoxBound(float_upper(arb(tt).sqrt()),
+                                remainder_split(shares, self._pairs, d))
+        return BoxBound(math.inf)

@@ -17,6 +17,7 @@ from flint import arb
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from rnpid_verify.derivations.shaping import ShapingFunction
 from rnpid_verify.verify.boxes import Box, Classification, Region, half_space
 from rnpid_verify.verify.branch_and_bound import (
     LambdaMaxRefiner,
@@ -282,9 +283,52 @@ class TanhShaping:
 A_RATIO = R(1, 2)
 
 
+class _Axis:
+    """Entry i of a shaping vector as a scalar shaping (as the constants use it)."""
+
+    def __init__(self, shaping, i=0):
+        self.shaping, self.i = shaping, i
+
+    def ball(self, x):
+        return self.shaping.ball(self.i, x)
+
+    def secant_ball(self, x):
+        return self.shaping.secant_ball(self.i, x)
+
+    def jet_ball(self, x):
+        return self.shaping.jet_ball(self.i, x)
+
+    def values(self, x):
+        full = np.zeros((self.shaping.n,) + np.shape(x))
+        full[self.i] = x
+        return self.shaping.values(full)[self.i]
+
+
 @pytest.fixture(scope="module")
 def fn_secant():
     return RatioFunction([sp.sin(q1) - sp.sin(A_RATIO)], [q1 - A_RATIO], (q1,), [A_RATIO])
+
+
+class TestShapingJet:
+    @pytest.mark.parametrize("shape", ["saturation", "tanh", "sine"])
+    def test_jet_encloses_value_slope_and_curvature(self, shape):
+        s = ShapingFunction(shape, (3.0,), (0.4,), (1.0,))
+        h = 1e-4
+        for lo, hi in [(-0.3, 0.35), (0.1, 0.2), (0.5, 0.9), (-2.0, -0.41)]:
+            jet = s.jet_ball(0, arb.union(arb(lo), arb(hi)))
+            x = np.linspace(lo + h, hi - h, 101)
+            val = s.values(x[None])[0]
+            slope = (s.values(x[None] + h)[0] - s.values(x[None] - h)[0]) / (2 * h)
+            curv = (s.values(x[None] + h)[0] - 2 * val + s.values(x[None] - h)[0]) / h**2
+            for ball, sample, tol in zip(jet, (val, slope, curv), (1e-12, 1e-6, 1e-3)):
+                assert float(ball.lower()) - tol <= sample.min()
+                assert sample.max() <= float(ball.upper()) + tol
+
+    @pytest.mark.parametrize("shape", ["saturation", "sine"])
+    def test_no_jet_across_the_ends_of_the_zone(self, shape):
+        s = ShapingFunction(shape, (3.0,), (0.4,), (1.0,))
+        assert s.jet_ball(0, arb.union(arb(0.3), arb(0.5))) is None
+        assert s.jet_ball(0, arb.union(arb(-0.5), arb(-0.39))) is None
 
 
 class TestRatio:
@@ -323,6 +367,49 @@ class TestRatio:
         exact = math.sin(0.5) / 0.5                      # the secant slope from q1 = 0
         assert res.converged and res.upper >= exact >= res.lower
         assert res.gap <= 1e-3
+
+    def test_taylor_form_dominates_a_dense_sample(self):
+        # A 2-D ratio whose numerator oscillates inside each box (no vertex or centre sees
+        # its peaks), with the shaping of mu_bar's kind.
+        tanh = ShapingFunction("tanh", (2.0, 2.0), (0.3, 0.3), (1.0, 1.0))
+        fn = RatioFunction([sp.sin(7 * q1) * sp.cos(5 * q2) - sp.sin(R(7, 2)) * sp.cos(R(5, 2)),
+                            q1 * q2 - R(1, 4)],
+                           [q1 - A_RATIO, q2 - A_RATIO], Q, [A_RATIO, A_RATIO],
+                           sigma=[_Axis(tanh, 0), _Axis(tanh, 1)])
+        for lo, hi in [([0.9, -0.4], [1.3, 0.1]), ([0.55, 0.6], [0.62, 0.7]),
+                       ([-0.5, 0.9], [-0.3, 1.0]), ([0.4, 0.4], [0.7, 0.7])]:
+            box = Box(lo, hi)
+            up = fn.taylor_upper(box)
+            assert up == math.inf or np.nanmax(fn.ratio_values(dense_sample(box, 201))) <= up
+        assert math.isfinite(fn.taylor_upper(Box([0.55, 0.6], [0.62, 0.7])))
+
+    def test_taylor_form_is_second_order(self):
+        # sup of r = ||(sin q1 - sin a, q2)|| / ||(q1 - a, q2)|| on boxes of width w about
+        # an interior point: the direct form overshoots by O(w), the Taylor form by O(w^2).
+        fn = RatioFunction([sp.sin(q1) - sp.sin(A_RATIO), q2 * (2 + sp.cos(q1))],
+                           [q1 - A_RATIO, q2], Q, [A_RATIO, 0])
+        c = np.array([1.3, 0.4])
+        excess = {"direct": [], "taylor": []}
+        for w in (0.04, 0.02, 0.01):
+            box = Box(c - w / 2, c + w / 2)
+            top = np.nanmax(fn.ratio_values(dense_sample(box, 101)))
+            excess["direct"].append(fn._direct(box.arb())[1] - top)
+            excess["taylor"].append(fn.taylor_upper(box) - top)
+        assert all(e >= 0 for e in excess["direct"] + excess["taylor"])
+        d, t = excess["direct"], excess["taylor"]
+        assert d[1] / d[0] > 0.4 and d[2] / d[1] > 0.4        # halves: first order
+        assert t[1] / t[0] < 0.3 and t[2] / t[1] < 0.3        # quarters: second order
+        assert t[2] < d[2] / 10
+
+    def test_taylor_form_gives_way_across_a_kink_and_near_z_e(self):
+        sat = ShapingFunction("saturation", (1.0,), (0.2,), (1.0,))
+        fn = RatioFunction([sp.sin(q1) - sp.sin(A_RATIO)], [q1 - A_RATIO], (q1,), [A_RATIO],
+                           sigma=_Axis(sat))
+        assert fn.taylor_upper(Box([0.6], [0.8])) == math.inf      # q1 - a = 0.2 inside
+        assert math.isfinite(fn.taylor_upper(Box([0.8], [0.9])))   # wholly flat
+        assert math.isfinite(fn.taylor_upper(Box([0.6], [0.65])))   # wholly linear
+        assert fn.taylor_upper(Box([0.45], [0.55])) == math.inf    # about z_e: (b)'s job
+        assert math.isfinite(fn.ratio_upper(Box([0.45], [0.55])))
 
     def test_nonzero_numerator_at_singular_point_is_rejected(self):
         with pytest.raises(ValueError, match="N\\(z_e\\) is not 0"):
