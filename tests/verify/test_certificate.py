@@ -207,6 +207,46 @@ def test_mu_bar_dominates_samples_near_and_far_from_q_e(certified):
     assert np.nanmax(ratio) <= v.constants["mu_bar"].upper
 
 
+@pytest.mark.slow
+def test_three_link_constants_close_the_gap_at_the_default_budget():
+    """On the three-joint example (a three-dimensional Ω, a Jacobian near its straight-elbow
+    singularity at q2 = 0.1) every supremum reaches the 1e-3 gap within the default box
+    budget, and each upper bound dominates a dense sample of its quantity, the ratios k_g,
+    k_j and μ̄ also close to q_e (about 75 s)."""
+    config, model, v = _verify(load_example_dict("three_link.toml"))
+    assert config.verify.box_budget == 20000  # the default
+    for name, c in v.constants.items():
+        if name == "p" and config.estimate.p != "derive":
+            continue
+        assert c.rigorous and c.gap is not None and c.gap <= 1e-3, (name, c.gap, c.detail)
+        assert "budget" not in c.detail, name
+    qe = v.equilibrium.center
+    subs = dict(zip(v.quantities.qe, map(sp.Rational, qe)))
+    rng = np.random.default_rng(3)
+    Z = np.vstack([_dense_grid(config, v.region, 30), v.region.box.sample(20000, rng),
+                   qe + 1e-3 * rng.standard_normal((2000, 3))])
+    Z = Z[v.region.feasible_mask(Z)]
+    for name, expr in SAMPLED.items():
+        assert _norms(to_numpy(model.q, expr(v.quantities)), Z).max() <= v.constants[name].upper
+    from rnpid_verify.derivations.shaping import ShapingFunction
+
+    s = ShapingFunction.from_config(config.shaping("s"))
+    for name, N, shaped in (("k_g", v.quantities.gravity_term, False),
+                            ("k_j", v.quantities.jacobian_term, False),
+                            ("mu_bar", v.quantities.upsilon, True)):
+        fU = to_numpy(model.q, N.subs(subs))
+        fX = to_numpy(model.q, v.quantities.x_error.subs(subs))
+
+        def ratio(Q):
+            U, X = fU(*Q.T).reshape(3, -1), fX(*Q.T).reshape(3, -1)
+            return np.linalg.norm(U, axis=0) / np.linalg.norm(s.values(X) if shaped else X,
+                                                              axis=0)
+
+        c = v.constants[name]
+        assert np.nanmax(ratio(Z)) <= c.upper, name
+        assert ratio(np.array([c.witness_q]))[0] == pytest.approx(c.lower, rel=1e-9), name
+
+
 # --- monotonicity ------------------------------------------------------------------------
 @settings(max_examples=30)
 @given(name=st.sampled_from(["p", "mu_bar", "sup_lambda_max_Jhat_invT_Kv_Jhat_inv", "eta"]),
