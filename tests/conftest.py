@@ -19,6 +19,16 @@ settings.register_profile("dev", deadline=None, max_examples=40)
 settings.load_profile("ci")
 
 
+def pytest_collection_modifyitems(items):
+    """Under pytest-xdist (``--dist loadgroup``) each test file runs whole on one worker, so
+    its module fixtures are built once; the report tests, which share one session-wide run
+    of the paper example, all go to the same worker."""
+    for item in items:
+        path = Path(str(item.fspath)).relative_to(ROOT).as_posix()
+        group = "reports" if path.startswith("tests/reports/") else path
+        item.add_marker(pytest.mark.xdist_group(group))
+
+
 def load_example_dict(name: str) -> dict:
     return tomllib.loads((EXAMPLES / name).read_text(encoding="utf-8"))
 

@@ -41,8 +41,8 @@ from .rigorous_linalg import (
 )
 
 __all__ = [
-    "BoxBound", "PointBounds", "SymmetricMatrixFunction", "norm_embedding", "Shaping", "IdentityShaping",
-    "RatioFunction",
+    "BoxBound", "PointBounds", "SymmetricMatrixFunction", "norm_embedding", "Shaping",
+    "IdentityShaping", "RatioFunction",
 ]
 
 # The Taylor form maximises over the 2**d vertices of the box; beyond this many it falls

@@ -4,6 +4,7 @@ in chunks, and the memory estimate of the maps stage against what a run measures
 
 from __future__ import annotations
 
+import ctypes
 import dataclasses
 import io
 import multiprocessing
@@ -245,7 +246,15 @@ def test_the_estimate_counts_what_a_map_stores(certified_config, certified_conte
 
 
 def _restart_peak() -> bool:
-    """Restart the peak RSS at the present one (Linux), so ru_maxrss measures from here."""
+    """Restart the peak RSS at the present one (Linux), so ru_maxrss measures from here.
+
+    Free heap pages go back to the system first (glibc's malloc_trim): a process that ran
+    other tests before would otherwise serve the maps' arrays from pages already resident,
+    and its RSS would not grow by what they take."""
+    try:
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+    except (OSError, AttributeError):
+        pass
     try:
         with open("/proc/self/clear_refs", "w") as fh:
             fh.write("5")

@@ -237,7 +237,7 @@ def test_three_link_constants_close_the_gap_at_the_default_budget():
         fU = to_numpy(model.q, N.subs(subs))
         fX = to_numpy(model.q, v.quantities.x_error.subs(subs))
 
-        def ratio(Q):
+        def ratio(Q, fU=fU, fX=fX, shaped=shaped):
             U, X = fU(*Q.T).reshape(3, -1), fX(*Q.T).reshape(3, -1)
             return np.linalg.norm(U, axis=0) / np.linalg.norm(s.values(X) if shaped else X,
                                                               axis=0)
