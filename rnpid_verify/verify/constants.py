@@ -222,8 +222,9 @@ class ConstantsEngine:
                            sigma=sigma)
         res = sup_ratio(fn, self.region, **self._bb)
         return self._store(name, _from_sup(
-            res, "branch and bound; direct ball evaluation away from q_e, mean-value form "
-                 "‖[∇N][∇x]⁻¹[Σ]⁻¹‖ on boxes near q_e (finite at the removable 0/0)",
+            res, "branch and bound; away from q_e the better of direct ball evaluation and "
+                 "a second-order Taylor form of ‖N‖² − t‖s(x̃)‖², near q_e the mean-value "
+                 "form ‖[∇N][∇x]⁻¹[Σ]⁻¹‖ (finite at the removable 0/0)",
             what + AT_QE, time.perf_counter() - t))
 
     def k_g(self) -> ConstantBound:
