@@ -709,18 +709,19 @@ class RatioFunction:
                 best = BoxBound(mv)
         return best
 
-    def _squares(self, u, Ju, Hu=None):
-        """``||u||^2`` and its gradient from ``u`` and ``grad u`` (rows); given ``Hess u``
-        (rows over the pairs ``j <= k``), the gradient and the Hessian instead."""
+    def _square_jet(self, u, Ju):
+        """``||u||^2`` and its gradient from ``u`` and ``grad u`` (rows)."""
         two = arb(2)
-        grad = [two * sum((ui * row[k] for ui, row in zip(u, Ju)), arb(0))
-                for k in range(self._d)]
-        if Hu is None:
-            return sum((x * x for x in u), arb(0)), grad
-        hess = [two * sum((row[j] * row[k] + ui * h[p] for ui, row, h in zip(u, Ju, Hu)),
+        return sum((x * x for x in u), arb(0)), [
+            two * sum((ui * row[k] for ui, row in zip(u, Ju)), arb(0)) for k in range(self._d)]
+
+    def _square_hessian(self, u, Ju, Hu):
+        """The Hessian of ``||u||^2`` over the pairs ``j <= k``, from ``u``, ``grad u`` and
+        ``Hess u`` (rows over the pairs)."""
+        two = arb(2)
+        return [two * sum((row[j] * row[k] + ui * h[p] for ui, row, h in zip(u, Ju, Hu)),
                           arb(0))
                 for p, (j, k) in enumerate(self._pairs)]
-        return grad, hess
 
     def _shaped(self, D, JD, HD=None):
         """``v = sigma(D)`` with ``grad v`` (and ``Hess v``) by the chain rule; ``None`` where
@@ -758,10 +759,10 @@ class RatioFunction:
         shaped0, shapedB = self._shaped(D0, JD0), self._shaped(DB, JDB, HDB)
         if shaped0 is None or shapedB is None:
             return BoxBound(math.inf)
-        a, g = self._squares(u0, Ju0)
-        b, h = self._squares(*shaped0[:2])
-        _, Ha = self._squares(uB, JuB, HuB)
-        _, Hb = self._squares(*shapedB)
+        a, g = self._square_jet(u0, Ju0)
+        b, h = self._square_jet(*shaped0[:2])
+        Ha = self._square_hessian(uB, JuB, HuB)
+        Hb = self._square_hessian(*shapedB)
         d_lo = [arb(float(box.lower[k])) - cb[k] for k in range(d)]
         d_hi = [arb(float(box.upper[k])) - cb[k] for k in range(d)]
         weights = []  # delta_j delta_k over the box, halved on the diagonal

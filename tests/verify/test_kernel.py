@@ -27,6 +27,7 @@ from rnpid_verify.verify.branch_and_bound import (
     sup_lambda_max,
     sup_ratio,
 )
+from rnpid_verify.verify.constants import _AxisShaping
 from rnpid_verify.verify.enclosure import (
     IdentityShaping,
     RatioFunction,
@@ -283,27 +284,6 @@ class TanhShaping:
 A_RATIO = R(1, 2)
 
 
-class _Axis:
-    """Entry i of a shaping vector as a scalar shaping (as the constants use it)."""
-
-    def __init__(self, shaping, i=0):
-        self.shaping, self.i = shaping, i
-
-    def ball(self, x):
-        return self.shaping.ball(self.i, x)
-
-    def secant_ball(self, x):
-        return self.shaping.secant_ball(self.i, x)
-
-    def jet_ball(self, x):
-        return self.shaping.jet_ball(self.i, x)
-
-    def values(self, x):
-        full = np.zeros((self.shaping.n,) + np.shape(x))
-        full[self.i] = x
-        return self.shaping.values(full)[self.i]
-
-
 @pytest.fixture(scope="module")
 def fn_secant():
     return RatioFunction([sp.sin(q1) - sp.sin(A_RATIO)], [q1 - A_RATIO], (q1,), [A_RATIO])
@@ -375,7 +355,7 @@ class TestRatio:
         fn = RatioFunction([sp.sin(7 * q1) * sp.cos(5 * q2) - sp.sin(R(7, 2)) * sp.cos(R(5, 2)),
                             q1 * q2 - R(1, 4)],
                            [q1 - A_RATIO, q2 - A_RATIO], Q, [A_RATIO, A_RATIO],
-                           sigma=[_Axis(tanh, 0), _Axis(tanh, 1)])
+                           sigma=[_AxisShaping(tanh, 0), _AxisShaping(tanh, 1)])
         for lo, hi in [([0.9, -0.4], [1.3, 0.1]), ([0.55, 0.6], [0.62, 0.7]),
                        ([-0.5, 0.9], [-0.3, 1.0]), ([0.4, 0.4], [0.7, 0.7])]:
             box = Box(lo, hi)
@@ -404,7 +384,7 @@ class TestRatio:
     def test_taylor_form_gives_way_across_a_kink_and_near_z_e(self):
         sat = ShapingFunction("saturation", (1.0,), (0.2,), (1.0,))
         fn = RatioFunction([sp.sin(q1) - sp.sin(A_RATIO)], [q1 - A_RATIO], (q1,), [A_RATIO],
-                           sigma=_Axis(sat))
+                           sigma=_AxisShaping(sat, 0))
         assert fn.taylor_upper(Box([0.6], [0.8])) == math.inf      # q1 - a = 0.2 inside
         assert math.isfinite(fn.taylor_upper(Box([0.8], [0.9])))   # wholly flat
         assert math.isfinite(fn.taylor_upper(Box([0.6], [0.65])))   # wholly linear
