@@ -2,7 +2,8 @@
 baseline, timed in the same run) against :class:`rnpid_verify.verify.batched.BatchedBound`
 at batch sizes 1, 16, 256 and 4096, in µs per box, on the workspace functions of each
 example; then how tight the batched bound is relative to the ball bound on the same boxes,
-and (unless ``--no-search``) one branch and bound per function with each bound.
+and (unless ``--no-search``) one branch and bound per function with each bound (the
+batched one is the default of ``sup_lambda_max``).
 
 Run: python benchmarks/bench_enclosure.py [example.toml ...] [--no-search]
 
@@ -25,7 +26,7 @@ sys.path.insert(0, str(ROOT))
 from rnpid_verify.config import load_config  # noqa: E402
 from rnpid_verify.derivations.model import build_model  # noqa: E402
 from rnpid_verify.derivations.quantities import bound_quantities  # noqa: E402
-from rnpid_verify.verify.batched import BatchedBound, sup_lambda_max_batched  # noqa: E402
+from rnpid_verify.verify.batched import BatchedBound  # noqa: E402
 from rnpid_verify.verify.boxes import Box  # noqa: E402
 from rnpid_verify.verify.branch_and_bound import sup_lambda_max  # noqa: E402
 from rnpid_verify.verify.enclosure import SymmetricMatrixFunction, norm_embedding  # noqa: E402
@@ -106,14 +107,14 @@ def bench(path: Path, search: bool) -> None:
               f"infinite: ball {np.sum(~np.isfinite(ball))}, batched {np.sum(~np.isfinite(ub))}")
         if search and "LDL" not in name:
             t0 = time.perf_counter()
-            ref = sup_lambda_max(fn, region, local=False)
+            ref = sup_lambda_max(fn, region, local=False, batched=False)
             t_ref = time.perf_counter() - t0
             t0 = time.perf_counter()
-            res = sup_lambda_max_batched(fn, region, local=False, bound=bound)
+            res = sup_lambda_max(fn, region, local=False)
             t_res = time.perf_counter() - t0
-            print(f"    search (rel_tol 1e-3): maximize {t_ref:.2f} s, {ref.boxes} boxes, "
-                  f"upper {ref.upper:.9g}; maximize_batched {t_res:.2f} s, {res.boxes} boxes, "
-                  f"upper {res.upper:.9g}")
+            print(f"    search (rel_tol 1e-3): one box per call (ball) {t_ref:.2f} s, "
+                  f"{ref.boxes} boxes, upper {ref.upper:.9g}; batched {t_res:.2f} s, "
+                  f"{res.boxes} boxes, upper {res.upper:.9g} (ratio {t_ref / t_res:.1f})")
 
 
 if __name__ == "__main__":

@@ -16,6 +16,7 @@ import sympy as sp
 from rnpid_verify.certificate import ConstantBound, Status
 from rnpid_verify.config import parse_config
 from rnpid_verify.errors import ConfigError
+from rnpid_verify.verify.batched import BatchedBound
 from rnpid_verify.verify.boxes import Box, Region
 from rnpid_verify.verify.branch_and_bound import inf_lambda_min, maximize, minimize
 from rnpid_verify.verify.enclosure import BoxBound, SymmetricMatrixFunction
@@ -54,15 +55,26 @@ def test_only_the_rigorous_classification_empties_a_region():
 
 
 def _lambda_min_lower_overflows(self, box, sign, region=None):
-    """The one enclosure behind lambda_min_lower / lambda_min_bound (sign −1) returning the
-    +inf of an overflow as the lower bound (and lambda_max's as no bound)."""
+    """The one ball enclosure behind lambda_min_lower / lambda_min_bound (sign −1) returning
+    the +inf of an overflow as the lower bound (and lambda_max's as no bound)."""
     return BoxBound(-math.inf if sign < 0 else math.inf)
 
 
-def test_a_lambda_min_that_overflows_is_not_positive(monkeypatch):
-    S = SymmetricMatrixFunction(sp.Matrix([[1 + q1, 0], [0, 1 + q2]]), (q1, q2))
+def _batched_lambda_min_lower_overflows(self, lo, hi, sign, polytopes):
+    """The same overflow in the many-boxes enclosure (BatchedBound._bound)."""
+    return np.full(lo.shape[0], -math.inf if sign < 0 else math.inf), np.full(lo.shape[0], -1)
+
+
+def _overflowing(monkeypatch):
     monkeypatch.setattr(SymmetricMatrixFunction, "_upper", _lambda_min_lower_overflows)
-    res = inf_lambda_min(S, SQUARE, local=False, box_budget=50, samples=64)
+    monkeypatch.setattr(BatchedBound, "_bound", _batched_lambda_min_lower_overflows)
+
+
+@pytest.mark.parametrize("batched", [True, False])
+def test_a_lambda_min_that_overflows_is_not_positive(monkeypatch, batched):
+    S = SymmetricMatrixFunction(sp.Matrix([[1 + q1, 0], [0, 1 + q2]]), (q1, q2))
+    _overflowing(monkeypatch)
+    res = inf_lambda_min(S, SQUARE, local=False, box_budget=50, samples=64, batched=batched)
     assert res.lower is None
 
 
@@ -73,7 +85,7 @@ def test_condition_33_abstains_when_every_bound_and_sample_overflows(
     from rnpid_verify.verify.conditions import condition_33
 
     ctx = certified_context
-    monkeypatch.setattr(SymmetricMatrixFunction, "_upper", _lambda_min_lower_overflows)
+    _overflowing(monkeypatch)
     monkeypatch.setattr(SymmetricMatrixFunction, "lambda_min_values",
                         lambda self, Z: np.full(len(Z), np.nan))
     res = condition_33(ctx.config, ctx.model, ctx.quantities, ctx.region, ctx.q_e,

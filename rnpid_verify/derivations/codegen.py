@@ -54,6 +54,8 @@ class _ExactConstantPrinter(PythonCodePrinter):
         base, exp = expr.as_base_exp()
         if exp == sp.S.Half:
             return f"sqrt({self._print(base)})"
+        if exp.is_Rational and exp.q == 2:  # x^(k/2) = (√x)^k: no exp and log needed
+            return f"_IPOW(sqrt({self._print(base)}), {int(exp.p)})"
         if exp.is_Integer:
             return f"_IPOW({self._print(base)}, {int(exp)})"
         return f"_POW({self._print(base)}, {self._print(exp)})"
@@ -250,33 +252,48 @@ def to_arb(symbols: Sequence[sp.Symbol], exprs) -> Callable[..., list]:
     return evaluate
 
 
-def _check_interval_supported(exprs: list[sp.Expr]) -> None:
-    """Refuse, naming it, any part of a formula that :data:`_INTERVAL_NS` cannot enclose."""
+def _check_interval_supported(exprs: list[sp.Expr], proved: bool = False) -> None:
+    """Refuse, naming it, any part of a formula that :data:`_INTERVAL_NS` cannot enclose (with
+    ``proved``, also any function whose enclosure is not proved:
+    :data:`~rnpid_verify.verify.interval.PROVED_FUNCTIONS`)."""
+    allowed = tuple(f for f in INTERVAL_FUNCTIONS
+                    if not proved or f.__name__ in iv.PROVED_FUNCTIONS)
     for e in exprs:
         for node in sp.preorder_traversal(e):
+            if (proved and isinstance(node, sp.Pow)
+                    and not (node.exp.is_Rational and node.exp.q in (1, 2))):
+                raise ValueError(f"to_intervals: the power {node} goes through exp and log, "
+                                 "whose enclosures are not proved")
             if isinstance(node, (sp.Symbol, sp.Rational, sp.Float, sp.Add, sp.Mul, sp.Pow,
-                                 INTERVAL_FUNCTIONS)) or node is sp.pi:
+                                 allowed)) or node is sp.pi:
                 continue
-            raise ValueError(f"to_intervals: {type(node).__name__} ({node}) has no interval "
-                             f"enclosure; supported are + - * /, powers, sqrt, pi and "
-                             f"{', '.join(f.__name__ for f in INTERVAL_FUNCTIONS)}")
+            kind = "a proved" if proved else "an"
+            raise ValueError(f"to_intervals: {type(node).__name__} ({node}) has no {kind} "
+                             f"interval enclosure; supported are + - * /, powers, sqrt, pi "
+                             f"and {', '.join(f.__name__ for f in allowed)}")
 
 
-def to_intervals(symbols: Sequence[sp.Symbol], exprs) -> Callable[..., list]:
+def to_intervals(symbols: Sequence[sp.Symbol], exprs, *,
+                 proved: bool = False) -> Callable[..., list]:
     """Interval evaluation, vectorised: arguments are
     :class:`~rnpid_verify.verify.interval.Interval` arrays (one per symbol, broadcasting as
     NumPy does, e.g. shape (N,) for N boxes), the result is a flat list (row-major) of
     ``Interval`` arrays of the broadcast shape, each containing the exact value of its
     expression for every point of the argument intervals (NaN end points: unknown).
 
+    With ``proved=True`` only functions whose enclosures are proved from IEEE arithmetic
+    (not from libm's documented accuracy; see :mod:`rnpid_verify.verify.interval`) are
+    accepted: what a certificate may rest on.
+
     Raises
     ------
     ValueError
         If an expression uses a function without an interval enclosure (e.g. ``atan2``,
-        ``Min``, ``Piecewise``) or the constant ``E``.
+        ``Min``, ``Piecewise``), or without a proved one when ``proved``, or the
+        constant ``E``.
     """
     flat, _ = _flat(exprs)
-    _check_interval_supported(flat)
+    _check_interval_supported(flat, proved)
     fn = _lambdify(symbols, flat, _INTERVAL_NS)
 
     def evaluate(*args):

@@ -1,13 +1,17 @@
 """Rigorous bounds of ``sup lambda_max(S)`` over many boxes in one call, in float intervals.
 
 :class:`BatchedBound` computes, for N boxes at once, the bound that
-:meth:`~.enclosure.SymmetricMatrixFunction.lambda_max_upper` computes for one: the smaller of
+:meth:`~.enclosure.SymmetricMatrixFunction.lambda_max_bound` computes for one: the smaller of
 the naive bound of the interval matrix ``S(box)`` and the second-order Taylor form about the
-box centre. The arithmetic is :class:`~.interval.Interval` (outward-rounded IEEE doubles,
-see that module for the proof that each operation encloses the exact one), vectorised over
-the boxes with NumPy, instead of one ``arb`` ball operation at a time in Python. The
-formulas are compiled from the SymPy matrix by
-:func:`~rnpid_verify.derivations.codegen.to_intervals`, never retyped.
+box centre, over the box or over the polytope a region's linear constraints leave of it,
+with the axis whose bisection cuts the Taylor remainder most. The arithmetic is
+:class:`~.interval.Interval` (outward-rounded IEEE doubles, see that module for the proof
+that each operation encloses the exact one; only functions with proved enclosures are
+accepted, sin and cos among them), vectorised over the boxes with NumPy, instead of one
+``arb`` ball operation at a time in Python. The formulas are the function's own entries and
+derivatives, compiled by :func:`~rnpid_verify.derivations.codegen.to_intervals`, never
+retyped. The branch and bound (:func:`.branch_and_bound.maximize`) bounds the children of
+many boxes per call with it (``SymmetricMatrixFunction.batched``).
 
 :func:`lambda_max_upper_batch` bounds ``lambda_max`` of a batch of symmetric interval
 matrices: a closed form for n <= 2, and for n > 2 a float ``eigvalsh`` guess ``t`` proved by
@@ -16,46 +20,25 @@ else the Gershgorin bound. Any NaN or infinite end point gives ``+inf``: a finit
 comes from an unknown value. A norm embedding ``[[0, B], [B^T, 0]]`` (how every spectral norm
 of the certificate is posed) is bounded through ``sigma_max(B)^2 = lambda_max(B^T B)``, a 2x2
 closed form for a 2x2 ``B``.
-
-:func:`maximize_batched` is the best-first search of :func:`.branch_and_bound.maximize` that
-bounds the children of up to ``batch`` boxes per call.
 """
 
 from __future__ import annotations
 
-import heapq
 import itertools
-import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import sympy as sp
 
 from ..derivations.codegen import to_intervals
-from .boxes import Box, Classification, Region
-from .branch_and_bound import (
-    _CENTRE_BATCH,
-    _MIN_REL_WIDTH,
-    LambdaMaxRefiner,
-    SupResult,
-    _check_symbols,
-    _close,
-    _finish,
-    _safe_bound,
-    _safe_values,
-    _start,
-)
-from .enclosure import _MAX_TAYLOR_VERTICES, _NON_SMOOTH, SymmetricMatrixFunction
+from .boxes import Box, LinearPiece
+from .enclosure import _MAX_TAYLOR_VERTICES, BoxBound, SymmetricMatrixFunction
 from .interval import Interval
 from .rigorous_linalg import _SLACK_GROWTH, _SLACK_RADIUS, _SLACK_TRIES, _SLACK_ULPS
 
-__all__ = ["BatchedBound", "lambda_max_upper_batch", "maximize_batched",
-           "sup_lambda_max_batched"]
+__all__ = ["BatchedBound", "lambda_max_upper_batch"]
 
 _EPS = float(np.finfo(float).eps)
-# Boxes bounded per call by default in maximize_batched: large enough that NumPy's per-call
-# overhead is spread thin, small enough that best-first order is kept (bench_enclosure.py).
-_DEFAULT_BATCH = 64
 
 
 def _up(x):
@@ -269,19 +252,23 @@ def _add_up(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 class BatchedBound:
     """Upper bounds of ``sup lambda_max(S)`` (and lower bounds of ``inf lambda_min(S)``) over
-    many boxes per call; the mathematics of
-    :meth:`~.enclosure.SymmetricMatrixFunction.lambda_max_upper` without its ``region``.
+    many boxes per call: the mathematics of
+    :meth:`~.enclosure.SymmetricMatrixFunction.lambda_max_bound`, polytopes of a region's
+    linear constraints included, in float intervals.
 
     Parameters
     ----------
     fn : SymmetricMatrixFunction
-        The function; its SymPy matrix is differentiated twice here (once, at construction)
-        and compiled with :func:`~rnpid_verify.derivations.codegen.to_intervals`.
+        The function; its entries and their derivatives (:attr:`~.enclosure.
+        SymmetricMatrixFunction.derivatives`) are compiled with
+        :func:`~rnpid_verify.derivations.codegen.to_intervals` (``proved=True``).
 
     Raises
     ------
     ValueError
-        If an entry uses a function with no interval enclosure (see ``to_intervals``).
+        If an entry uses a function whose interval enclosure is not proved (``exp``,
+        ``tanh``, a fractional power, ...; see :mod:`.interval`): a certificate does not
+        rest on libm's documented accuracy.
 
     Notes
     -----
@@ -292,34 +279,30 @@ class BatchedBound:
     """
 
     def __init__(self, fn: SymmetricMatrixFunction):
-        S, syms = fn.matrix, tuple(fn.symbols)
-        n, d = S.rows, len(syms)
+        syms = tuple(fn.symbols)
+        entries, grads, hess = fn.derivatives
+        n, d = fn.size, len(syms)
         self._n, self._d = n, d
-        entries = [S[i, j] for i in range(n) for j in range(i + 1)]
         self._m = m = len(entries)
-        self._taylor = not any(e.has(*_NON_SMOOTH) for e in entries)
+        self._taylor = grads is not None
         self._pairs = [(j, k) for j in range(d) for k in range(j, d)]
         # Only the non-zero formulas are compiled: the entries, the gradient entries
         # (k, e) = dS_e/dz_k at the centre and the Hessian entries (p, e) over the box, p
         # indexing the pairs j <= k.
         self._nz_entries = [e for e in range(m) if entries[e] != 0]
-        self._values = to_intervals(syms, [entries[e] for e in self._nz_entries])
+        values = [entries[e] for e in self._nz_entries]
+        self._values = to_intervals(syms, values, proved=True)
         if self._taylor:
-            grads = [[sp.diff(x, z) for x in entries] for z in syms]
-            hess = [[sp.diff(grads[j][e], syms[k]) for e in range(m)] for j, k in self._pairs]
             self._nz_grad = [(k, e) for k in range(d) for e in range(m) if grads[k][e] != 0]
             self._nz_hess = [(p, e) for p in range(len(self._pairs)) for e in range(m)
                              if hess[p][e] != 0]
             self._at_point = to_intervals(
-                syms, [entries[e] for e in self._nz_entries]
-                + [grads[k][e] for k, e in self._nz_grad])
+                syms, values + [grads[k][e] for k, e in self._nz_grad], proved=True)
             self._at_box = to_intervals(
-                syms, [entries[e] for e in self._nz_entries]
-                + [hess[p][e] for p, e in self._nz_hess])
+                syms, values + [hess[p][e] for p, e in self._nz_hess], proved=True)
         self._embedding = _embedding_blocks(entries, n)
-        V = 2**d
         self._choices = (np.array(list(itertools.product((0, 1), repeat=d)), dtype=bool)
-                         if V <= _MAX_TAYLOR_VERTICES else None)
+                         if 2**d <= _MAX_TAYLOR_VERTICES else None)
 
     @property
     def size(self) -> int:
@@ -346,12 +329,42 @@ class BatchedBound:
             out[e] = -v if sign < 0 else v
         return out
 
-    def _bound(self, lo: np.ndarray, hi: np.ndarray, sign: int) -> np.ndarray:
+    def _deltas(self, d_lo: list[Interval], d_hi: list[Interval], C: list[Interval],
+                polytopes: Sequence[np.ndarray | None] | None) -> list[Interval] | None:
+        """The offsets ``vertex - c`` of every vertex of every box, each an Interval of shape
+        (V, N): the 2^d corners of a box, or the vertices of its polytope (``polytopes[i]``,
+        shape (V_i, d, 2): enclosures of the exact vertices), repeated to a common V."""
+        d, N = self._d, d_lo[0].lo.shape[0]
+        poly = [] if polytopes is None else [(i, P) for i, P in enumerate(polytopes)
+                                              if P is not None]
+        if self._choices is None and poly:
+            return None
+        V = max([2**d if self._choices is not None else 0] + [P.shape[0] for _, P in poly])
+        lo = np.empty((V, N, d))
+        hi = np.empty((V, N, d))
+        if self._choices is not None:
+            ch = self._choices
+            reps = -(-V // ch.shape[0])
+            ch = np.tile(ch, (reps, 1))[:V, None, :]                # (V, 1, d)
+            for k in range(d):
+                lo[:, :, k] = np.where(ch[:, :, k], d_hi[k].lo, d_lo[k].lo)
+                hi[:, :, k] = np.where(ch[:, :, k], d_hi[k].hi, d_lo[k].hi)
+        for i, P in poly:
+            rows = np.resize(np.arange(P.shape[0]), V)              # repeat to V vertices
+            for k in range(d):
+                off = Interval(P[rows, k, 0], P[rows, k, 1]) - C[k][i]
+                lo[:, i, k], hi[:, i, k] = off.lo, off.hi
+        return [Interval(lo[:, :, k], hi[:, :, k]) for k in range(d)]
+
+    def _bound(self, lo: np.ndarray, hi: np.ndarray, sign: int,
+               polytopes) -> tuple[np.ndarray, np.ndarray]:
         n, m, d = self._n, self._m, self._d
+        N = lo.shape[0]
+        none = np.full(N, -1)
         X = [Interval(lo[:, k], hi[:, k]) for k in range(d)]
         k_nz = len(self._nz_entries)
         if not self._taylor:
-            return self._lambda_max(self._scatter(self._values(*X), sign))
+            return self._lambda_max(self._scatter(self._values(*X), sign)), none
         at_box = self._at_box(*X)
         naive = self._lambda_max(self._scatter(at_box[:k_nz], sign))
         # Taylor form about the float point c (not necessarily the exact centre: the offsets
@@ -366,7 +379,8 @@ class BatchedBound:
         d_lo = [Interval(lo[:, k]) - C[k] for k in range(d)]
         d_hi = [Interval(hi[:, k]) - C[k] for k in range(d)]
         d_all = [Interval(a.lo, b.hi) for a, b in zip(d_lo, d_hi)]
-        # Remainder R2 = 1/2 sum_jk H_jk(xi) delta_j delta_k, entrywise over the box.
+        # Remainder R2 = 1/2 sum_jk H_jk(xi) delta_j delta_k, entrywise over the box; the
+        # share of each pair (largest |H_jk| times |delta_j delta_k|) picks the axis to cut.
         weights = []
         for j, k in self._pairs:
             if j == k:
@@ -375,16 +389,16 @@ class BatchedBound:
             else:
                 weights.append(d_all[j] * d_all[k])
         rem: list[Interval] = [Interval(0.0)] * m
+        h_top = np.zeros((len(self._pairs), N))
         for (p, e), h in zip(self._nz_hess, at_box[k_nz:]):
             rem[e] = rem[e] + (-h if sign < 0 else h) * weights[p]
+            h_top[p] = np.maximum(h_top[p], _abs_upper(h))
         rem_bound = _norm_upper_batch(rem, n)
-        # Affine part: lambda_max is convex in the matrix, so over the box of delta its
-        # maximum is at one of the 2^d vertices; all vertices of all boxes in one batch.
-        N = lo.shape[0]
-        if self._choices is not None:
-            ch = self._choices[:, :, None]                        # (V, d, 1)
-            deltas = [Interval(np.where(ch[:, k], d_hi[k].lo, d_lo[k].lo),
-                               np.where(ch[:, k], d_hi[k].hi, d_lo[k].hi)) for k in range(d)]
+        shares = h_top * np.stack([_abs_upper(w) for w in weights])
+        # Affine part: lambda_max is convex in the matrix, so over the box (or the polytope)
+        # of delta its maximum is at a vertex; all vertices of all boxes in one batch.
+        deltas = self._deltas(d_lo, d_hi, C, polytopes)
+        if deltas is not None:
             ent = []
             for e in range(m):
                 x = s_c[e]
@@ -392,19 +406,22 @@ class BatchedBound:
                     if grad[k][e] is not None:
                         x = x + grad[k][e] * deltas[k]
                 ent.append(x)
-            V = self._choices.shape[0]
+            V = deltas[0].lo.shape[0]
             flat = [Interval(*(np.broadcast_to(a, (V, N)).reshape(-1) for a in (x.lo, x.hi)))
                     for x in ent]
             lin = self._lambda_max(flat).reshape(V, N).max(axis=0)
-        else:  # first-order Weyl bound of the linear part
+        else:  # first-order Weyl bound of the linear part, over the whole box
             lin = self._lambda_max(s_c)
             for k in range(d):
                 gk = [Interval(0.0) if g is None else g * d_all[k] for g in grad[k]]
                 lin = _add_up(lin, _norm_upper_batch(gk, n))
         taylor = _add_up(lin, rem_bound)
-        return np.where(np.isfinite(taylor), np.minimum(naive, taylor), naive)
+        better = np.isfinite(taylor) & (taylor < naive)
+        split = np.where(better, _remainder_axis(shares, self._pairs, d), -1)
+        return np.where(better, taylor, naive), split
 
-    def _checked(self, lower, upper, sign: int) -> np.ndarray:
+    def _checked(self, lower, upper, sign: int, polytopes=None
+                 ) -> tuple[np.ndarray, np.ndarray]:
         lower = np.asarray(lower, dtype=float)
         upper = np.asarray(upper, dtype=float)
         if lower.ndim != 2 or lower.shape != upper.shape or lower.shape[1] != self._d:
@@ -413,12 +430,17 @@ class BatchedBound:
         if np.any(lower > upper):
             raise ValueError("BatchedBound: lower must be <= upper in every box")
         out = np.full(lower.shape[0], np.inf)
+        split = np.full(lower.shape[0], -1)
         good = np.all(np.isfinite(lower) & np.isfinite(upper), axis=1)
         if good.any():
+            rows = np.flatnonzero(good)
+            polys = None if polytopes is None else [polytopes[i] for i in rows]
             with np.errstate(all="ignore"):
-                b = self._bound(lower[good], upper[good], sign)
-            out[good] = np.where(np.isfinite(b), b, np.inf)
-        return out
+                b, s = self._bound(lower[good], upper[good], sign, polys)
+            ok = np.isfinite(b)
+            out[good] = np.where(ok, b, np.inf)
+            split[good] = np.where(ok, s, -1)
+        return out, split
 
     # ------------------------------------------------------------------ bounds
     def lambda_max_upper(self, lower, upper) -> np.ndarray:
@@ -443,197 +465,60 @@ class BatchedBound:
             as in :meth:`SymmetricMatrixFunction.lambda_max_upper` (whose notes give the
             proof: entrywise Taylor with Lagrange remainder, convexity of ``lambda_max``,
             Weyl's inequality), in outward-rounded interval arithmetic. ``+inf`` where no
-            finite bound is found (a pole, an overflow, a NaN). The region's constraints
-            are not used: the bound is over the whole box.
+            finite bound is found (a pole, an overflow, a NaN).
 
         Raises
         ------
         ValueError
             If the shapes are wrong or some ``lower > upper``.
         """
-        return self._checked(lower, upper, 1)
+        return self._checked(lower, upper, 1)[0]
 
     def lambda_min_lower(self, lower, upper) -> np.ndarray:
         """Rigorous lower bounds of ``inf_{z in box_i} lambda_min(S(z))`` for N boxes (the
         same two forms applied to ``-S``); ``-inf`` where no finite bound is found."""
-        return -self._checked(lower, upper, -1)
+        return -self._checked(lower, upper, -1)[0]
+
+    def box_bounds(self, boxes: Sequence[Box], pieces: Sequence[LinearPiece | None],
+                   sign: int = 1) -> list[BoxBound]:
+        """The bounds of :meth:`SymmetricMatrixFunction.lambda_max_bound` (``sign`` 1) or
+        :meth:`~SymmetricMatrixFunction.lambda_min_bound` (``sign`` -1: bounds of
+        ``sup -lambda_min``) of many boxes, each with the axis to bisect next.
+
+        ``pieces[i]``, when not None, is the part of ``boxes[i]`` that satisfies a
+        region's linear constraints (:meth:`Region.linear_piece`, whose ``box`` is
+        ``boxes[i]``): the affine part of the Taylor form is then maximised over the
+        polytope's vertices (enclosed from their exact rational coordinates), which bounds
+        ``S`` over the polytope only, as the ball bound with a region does.
+        """
+        lower = np.array([b.lower for b in boxes], dtype=float).reshape(-1, self._d)
+        upper = np.array([b.upper for b in boxes], dtype=float).reshape(-1, self._d)
+        polytopes = [None if p is None else _vertex_enclosures(p) for p in pieces]
+        values, split = self._checked(lower, upper, sign, polytopes)
+        return [BoxBound(float(v), None if s < 0 else int(s)) for v, s in zip(values, split)]
 
 
-# ---------------------------------------------------------------------- branch and bound
-def _safe_batch(bound: Callable[[np.ndarray, np.ndarray], np.ndarray], lower: np.ndarray,
-                upper: np.ndarray) -> np.ndarray:
-    """``bound(lower, upper)`` with every non-finite value (or a failure) read as ``inf``:
-    the batched counterpart of :func:`.branch_and_bound._safe_bound`."""
-    try:
-        with np.errstate(all="ignore"):
-            u = np.asarray(bound(lower, upper), dtype=float).reshape(-1)
-    except ArithmeticError:
-        return np.full(lower.shape[0], np.inf)
-    if u.shape[0] != lower.shape[0]:
-        raise ValueError(f"batch bound returned {u.shape[0]} numbers for {lower.shape[0]} "
-                         "boxes")
-    return np.where(np.isfinite(u), u, np.inf)
+def _vertex_enclosures(piece: LinearPiece) -> np.ndarray:
+    """The exact rational vertices of a linear piece as float enclosures, (V, d, 2)."""
+    out = np.empty((len(piece.vertices), len(piece.vertices[0]), 2))
+    for i, v in enumerate(piece.vertices):
+        for k, x in enumerate(v):
+            iv = Interval.rational(int(x.p), int(x.q))
+            out[i, k] = float(iv.lo), float(iv.hi)
+    return out
 
 
-def maximize_batched(batch_upper_bound: Callable[[np.ndarray, np.ndarray], np.ndarray],
-                     values: Callable[[np.ndarray], np.ndarray],
-                     region: Region, *, batch: int = _DEFAULT_BATCH,
-                     rel_tol: float = 1e-3, abs_tol: float = 1e-12, box_budget: int = 20000,
-                     samples: int = 4096,
-                     local_refine: Callable[[np.ndarray], np.ndarray] | None = None,
-                     point_lower: Callable[[np.ndarray], float] | None = None,
-                     boundary_upper_bound: Callable[[Box], float] | None = None,
-                     seed: int = 0, min_rel_width: float = _MIN_REL_WIDTH) -> SupResult:
-    """Rigorous best-first branch and bound for ``sup_{z in region} f(z)`` that bounds the
-    children of up to ``batch`` boxes in one call.
-
-    Parameters
-    ----------
-    batch_upper_bound : callable (lower (N, d), upper (N, d)) -> (N,) ndarray
-        Rigorous upper bounds of ``f`` over N boxes (e.g.
-        :meth:`BatchedBound.lambda_max_upper`); non-finite values mean no bound.
-    values, region, rel_tol, abs_tol, box_budget, samples, local_refine, point_lower, seed,
-    min_rel_width
-        As in :func:`.branch_and_bound.maximize`.
-    batch : int
-        At most this many open boxes are split per iteration: the best ones, as long as
-        their bounds still keep the gap above the tolerance.
-    boundary_upper_bound : callable Box -> float, optional
-        Bound used, one box at a time, on boxes classified ``BOUNDARY`` (e.g.
-        ``lambda b: fn.lambda_max_upper(b, region)``); without it they get the batched bound
-        of the whole box, which bounds a superset and stays sound.
-
-    Returns
-    -------
-    SupResult
-        As :func:`.branch_and_bound.maximize`: ``upper`` the largest bound of the open
-        boxes when the search stops (rigorous), ``lower``/``witness`` the best point found.
-
-    Notes
-    -----
-    The stopping rules are those of ``maximize``: the gap test on the largest open bound
-    before each iteration, the box budget (an iteration splits at most as many boxes as
-    the remaining budget allows, and at least one), and a largest box too small to split.
-    A child's bound is capped by its parent's. Popping several boxes changes only the order
-    of the work, never what is proved.
-    """
-    if not (rel_tol >= 0 and abs_tol >= 0):
-        raise ValueError("maximize_batched: rel_tol and abs_tol must be >= 0")
-    if int(box_budget) < 1 or int(samples) < 0 or int(batch) < 1:
-        raise ValueError("maximize_batched: box_budget and batch must be >= 1 and "
-                         "samples >= 0")
-    box0 = region.box
-    best, refine = _start(values, region, samples, seed, local_refine)
-
-    scale = np.where(box0.widths > 0, box0.widths, 1.0)
-    cls0 = region.classify(box0)
-    if cls0 is Classification.OUTSIDE:
-        return SupResult(upper=-math.inf, lower=-math.inf, witness=None, boxes=0, gap=0.0,
-                         converged=True, message="the region is empty (proven)")
-    linear = region.has_linear_constraints
-    if cls0 is Classification.BOUNDARY and boundary_upper_bound is not None:
-        root = _safe_bound(boundary_upper_bound, box0)
-    else:
-        root = float(_safe_batch(batch_upper_bound, box0.lower[None, :],
-                                 box0.upper[None, :])[0])
-    heap: list[tuple[float, int, Box, Classification]] = [(-root, 0, box0, cls0)]
-    boxes, counter = 1, 1
-    pending: list[np.ndarray] = []
-
-    def flush() -> None:
-        if pending:
-            P = np.array(pending)
-            pending.clear()
-            P = P[region.feasible_mask(P)]
-            if P.shape[0]:
-                best.offer(P, _safe_values(values, P))
-
-    def push(bound: float, child: Box, ccls: Classification) -> None:
-        nonlocal boxes, counter
-        heapq.heappush(heap, (-bound, counter, child, ccls))
-        boxes += 1
-        counter += 1
-        pending.append(child.mid)
-
-    message = ""
-    while True:
-        if not heap:
-            message = "every box was proven outside the region"
-            break
-        top = -heap[0][0]
-        if _close(top, best.value, rel_tol, abs_tol):
-            message = "converged"
-            break
-        if boxes >= box_budget:
-            flush()
-            message = ("converged" if _close(top, best.value, rel_tol, abs_tol)
-                       else f"box budget ({box_budget}) spent")
-            break
-        take = max(1, min(int(batch), (box_budget - boxes + 1) // 2))
-        popped: list[tuple[float, Box, Classification, tuple[Box, Box]]] = []
-        too_small = False
-        while heap and len(popped) < take:
-            bound = -heap[0][0]
-            if popped and _close(bound, best.value, rel_tol, abs_tol):
-                break  # the rest no longer keeps the gap open
-            _, _, box, cls = heapq.heappop(heap)
-            children = box.split(scale)
-            if (np.max(box.widths / scale) <= min_rel_width
-                    or any(np.array_equal(c.widths, box.widths) for c in children)):
-                heapq.heappush(heap, (-bound, counter, box, cls))
-                counter += 1
-                too_small = not popped
-                break
-            popped.append((bound, box, cls, children))
-        if too_small:
-            message = "a box too small to split still holds the largest bound"
-            break
-        to_batch: list[tuple[Box, Classification, float]] = []
-        for parent_bound, _, cls, children in popped:
-            for child in children:
-                ccls = cls if cls is Classification.INSIDE else region.classify(child)
-                if ccls is Classification.OUTSIDE:
-                    continue
-                if ccls is Classification.BOUNDARY:
-                    if linear:
-                        piece = region.linear_piece(child)
-                        if piece is None:
-                            continue
-                        child = piece.box
-                        pending.extend(piece.vertex_points())
-                    if boundary_upper_bound is not None:
-                        push(min(_safe_bound(boundary_upper_bound, child), parent_bound),
-                             child, ccls)
-                        continue
-                to_batch.append((child, ccls, parent_bound))
-        if to_batch:
-            L = np.array([c.lower for c, _, _ in to_batch])
-            U = np.array([c.upper for c, _, _ in to_batch])
-            for (child, ccls, parent_bound), u in zip(to_batch,
-                                                      _safe_batch(batch_upper_bound, L, U)):
-                push(min(float(u), parent_bound), child, ccls)  # the parent's bound covers it
-        if len(pending) >= _CENTRE_BATCH:
-            flush()
-
-    flush()
-    refine()
-    upper = -heap[0][0] if heap else -math.inf
-    return _finish(upper, bool(heap), best, point_lower, boxes, message, rel_tol, abs_tol)
-
-
-def sup_lambda_max_batched(fn: SymmetricMatrixFunction, region: Region, *,
-                           bound: BatchedBound | None = None, local: bool = True,
-                           **kwargs) -> SupResult:
-    """:func:`.branch_and_bound.sup_lambda_max` with :func:`maximize_batched`: the batched
-    bound on boxes inside the region, ``fn.lambda_max_upper(box, region)`` on boundary boxes,
-    IPOPT refinement (``local=True``) and a rigorous lower bound at the witness. ``bound``
-    reuses a compiled :class:`BatchedBound` of ``fn``; other keywords go to
-    :func:`maximize_batched`."""
-    _check_symbols(fn.symbols, region)
-    bound = BatchedBound(fn) if bound is None else bound
-    refine = LambdaMaxRefiner(fn.casadi, region, sense="max") if local else None
-    return maximize_batched(bound.lambda_max_upper, fn.lambda_max_values, region,
-                            local_refine=refine,
-                            point_lower=lambda z: fn.lambda_max_at(z).lower,
-                            boundary_upper_bound=lambda b: fn.lambda_max_upper(b, region),
-                            **kwargs)
+def _remainder_axis(shares: np.ndarray, pairs: Sequence[tuple[int, int]],
+                    d: int) -> np.ndarray:
+    """:func:`~.enclosure.remainder_split` of every box: ``shares`` (pairs, N) -> the axis
+    per box, -1 where nothing is known (a non-finite share or no remainder at all)."""
+    gain = np.zeros((d, shares.shape[1]))
+    for (j, k), m in zip(pairs, shares):
+        if j == k:
+            gain[j] += 0.75 * m
+        else:
+            gain[j] += 0.5 * m
+            gain[k] += 0.5 * m
+    best = np.argmax(gain, axis=0)
+    known = np.all(np.isfinite(shares), axis=0) & (np.max(gain, axis=0) > 0)
+    return np.where(known, best, -1)

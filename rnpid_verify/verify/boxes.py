@@ -230,11 +230,24 @@ def _polytope_vertices(lo: list[fmpq], hi: list[fmpq], A: list[list[fmpq]],
 
     Every vertex has d linearly independent active constraints: k rows of ``A`` and d - k
     box faces on distinct coordinates, whose k x k block on the remaining coordinates is
-    then non-singular. All such choices are enumerated and the feasible solutions kept.
+    then non-singular. All such choices are enumerated and the feasible solutions kept,
+    over the rows that cut the box (the others hold on all of it, or none of it).
     """
+    zero = fmpq(0)
+    # A constraint that holds at the box's lowest corner for it holds on the whole box and
+    # cannot be active at a vertex; one that fails at the highest corner empties the box.
+    active = []
+    for row, br in zip(A, b):
+        least = sum((a * (lo[j] if a > 0 else hi[j]) for j, a in enumerate(row)), zero)
+        if least >= br:
+            continue
+        most = sum((a * (hi[j] if a > 0 else lo[j]) for j, a in enumerate(row)), zero)
+        if most < br:
+            return []
+        active.append((row, br))
+    A, b = [row for row, _ in active], [br for _, br in active]
     d, m = len(lo), len(A)
     found: dict[tuple, tuple[fmpq, ...]] = {}
-    zero = fmpq(0)
     for k in range(min(m, d) + 1):
         for rows in itertools.combinations(range(m), k):
             for free in itertools.combinations(range(d), k):

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .boxes import Box, Classification, Region
+from .boxes import Box, Classification, LinearPiece, Region
 from .enclosure import BoxBound, RatioFunction, SymmetricMatrixFunction
 
 __all__ = [
@@ -109,24 +109,47 @@ class InfResult:
     upper_rigorous: bool = False
 
 
-def _safe_bound(upper_bound: Callable[[Box], float | BoxBound], box: Box) -> float:
+def _safe_box_bound(upper_bound: Callable[[Box], float | BoxBound], box: Box) -> BoxBound:
     """``upper_bound(box)``, or ``inf`` (no bound) when it fails or is not a number.
 
     A bound of ``-inf`` would drop the box from the search; for a real function that is only
     true of a box outside the region, which :meth:`Region.classify` decides rigorously, so
     ``-inf`` (e.g. a float overflow of a huge negative ball) bounds nothing here.
     """
-    return _safe_box_bound(upper_bound, box).value
-
-
-def _safe_box_bound(upper_bound: Callable[[Box], float | BoxBound], box: Box) -> BoxBound:
-    """:func:`_safe_bound` keeping the bound's preferred axis of bisection."""
     try:
         b = upper_bound(box)
         b = b if isinstance(b, BoxBound) else BoxBound(float(b))
     except ArithmeticError:  # e.g. a ball division by zero in user code
         return BoxBound(math.inf)
     return b if math.isfinite(b.value) else BoxBound(math.inf)
+
+
+# A bound of many boxes per call: (boxes, their exact polytopes or None) -> their bounds.
+BatchBound = Callable[[list[Box], list[LinearPiece | None]], list[BoxBound]]
+# Boxes split per iteration with a batched bound: enough children per call that NumPy's
+# per-call overhead is spread thin, few enough that best-first order is kept
+# (benchmarks/bench_enclosure.py).
+BATCH = 64
+
+
+def _safe_batch(bound: BatchBound, boxes: list[Box],
+                pieces: list[LinearPiece | None]) -> list[BoxBound]:
+    """``bound(boxes, pieces)`` with every non-finite value (or a failure) read as ``inf``:
+    the batched counterpart of :func:`_safe_box_bound` (``-inf`` bounds nothing either)."""
+    try:
+        out = list(bound(boxes, pieces))
+    except ArithmeticError:
+        return [BoxBound(math.inf)] * len(boxes)
+    if len(out) != len(boxes):
+        raise ValueError(f"batch bound returned {len(out)} bounds for {len(boxes)} boxes")
+    return [b if math.isfinite(b.value) else BoxBound(math.inf) for b in out]
+
+
+def _negated_batch(bound: BatchBound) -> BatchBound:
+    """``-bound`` of a batched bound, keeping the preferred axes."""
+    def negative(boxes, pieces):
+        return [BoxBound(-b.value, b.split) for b in bound(boxes, pieces)]
+    return negative
 
 
 def _negated(bound: Callable[[Box], float | BoxBound]) -> Callable[[Box], BoxBound]:
@@ -275,7 +298,8 @@ def maximize(upper_bound: Callable[[Box], float | BoxBound],
              point_lower: Callable[[np.ndarray], float] | None = None,
              boundary_upper_bound: Callable[[Box], float | BoxBound] | None = None,
              seed: int = 0, min_rel_width: float = _MIN_REL_WIDTH,
-             upper_cap: Callable[[], float | None] | None = None) -> SupResult:
+             upper_cap: Callable[[], float | None] | None = None,
+             batch_bound: BatchBound | None = None, batch: int = BATCH) -> SupResult:
     """Rigorous best-first branch and bound for ``sup_{z in region} f(z)``.
 
     Parameters
@@ -312,6 +336,14 @@ def maximize(upper_bound: Callable[[Box], float | BoxBound],
         search of :mod:`.invariance`), asked for once the search has bounded
         :data:`CAP_AFTER_BOXES` boxes without converging; the search then stops as soon as
         its lower bound meets the smaller of the cap and its own bound.
+    batch_bound : callable (boxes, pieces) -> list of BoxBound, optional
+        Rigorous bounds of ``f`` over many boxes in one call (e.g.
+        :meth:`.batched.BatchedBound.box_bounds`), used instead of ``upper_bound`` and
+        ``boundary_upper_bound``; ``pieces[i]`` is the exact polytope of a boundary box
+        of a region with affine constraints (the bound may then be over the polytope
+        only), else None. Each iteration then splits up to ``batch`` open boxes (the
+        best ones, as long as their bounds keep the gap open) and bounds all their
+        children in one call.
 
     Returns
     -------
@@ -324,11 +356,15 @@ def maximize(upper_bound: Callable[[Box], float | BoxBound],
     When the region has affine constraints, each ``BOUNDARY`` box is first replaced by the
     bounding box of its exact polytope ``box ∩ {affine constraints}`` (dropped if that is
     empty), and the polytope's vertices join the candidate points of the lower bound.
+    A child's bound is capped by its parent's. Splitting several boxes per iteration
+    changes only the order of the work, never what is proved; the box budget is kept (an
+    iteration splits at most as many boxes as the remaining budget allows, and at least
+    one).
     """
     if not (rel_tol >= 0 and abs_tol >= 0):
         raise ValueError("maximize: rel_tol and abs_tol must be >= 0")
-    if int(box_budget) < 1 or int(samples) < 0:
-        raise ValueError("maximize: box_budget must be >= 1 and samples >= 0")
+    if int(box_budget) < 1 or int(samples) < 0 or int(batch) < 1:
+        raise ValueError("maximize: box_budget and batch must be >= 1 and samples >= 0")
     box0 = region.box
     best, refine = _start(values, region, samples, seed, local_refine)
 
@@ -338,14 +374,23 @@ def maximize(upper_bound: Callable[[Box], float | BoxBound],
         return SupResult(upper=-math.inf, lower=-math.inf, witness=None, boxes=0, gap=0.0,
                          converged=True, message="the region is empty (proven)")
     linear = region.has_linear_constraints
-    root_bound = (boundary_upper_bound if (cls0 is Classification.BOUNDARY
-                                           and boundary_upper_bound is not None)
-                  else upper_bound)
+
+    def bound_all(kids: list[tuple[Box, Classification, LinearPiece | None]]
+                  ) -> list[BoxBound]:
+        if batch_bound is not None:
+            return _safe_batch(batch_bound, [b for b, _, _ in kids], [p for _, _, p in kids])
+        return [_safe_box_bound(boundary_upper_bound if (cls is Classification.BOUNDARY
+                                                         and boundary_upper_bound)
+                                else upper_bound, b) for b, cls, _ in kids]
+
     heap: list[tuple[float, int, Box, Classification, int | None]] = []
-    root = _safe_box_bound(root_bound, box0)
+    root_piece = (region.linear_piece(box0)
+                  if linear and cls0 is Classification.BOUNDARY else None)
+    root = bound_all([(box0, cls0, root_piece)])[0]
     heapq.heappush(heap, (-root.value, 0, box0, cls0, root.split))
     boxes, counter = 1, 1
     pending: list[np.ndarray] = []
+    per_step = 1 if batch_bound is None else int(batch)
 
     def flush() -> None:
         if pending:
@@ -376,31 +421,43 @@ def maximize(upper_bound: Callable[[Box], float | BoxBound],
             else:
                 message = f"box budget ({box_budget}) spent"
             break
-        _, _, box, cls, split = heapq.heappop(heap)
-        children = _bisect(box, split, scale)
-        if (np.max(box.widths / scale) <= min_rel_width
-                or any(np.array_equal(c.widths, box.widths) for c in children)):
-            heapq.heappush(heap, (-top, counter, box, cls, split))
-            message = "a box too small to split still holds the largest bound"
-            break
-        for child in children:
-            ccls = cls if cls is Classification.INSIDE else region.classify(child)
-            if ccls is Classification.OUTSIDE:
-                continue
-            bound = upper_bound
-            if ccls is Classification.BOUNDARY:
-                if linear:
+        take = max(1, min(per_step, (box_budget - boxes + 1) // 2))
+        kids: list[tuple[Box, Classification, LinearPiece | None]] = []
+        parents: list[float] = []
+        popped, too_small = 0, False
+        while heap and popped < take:
+            bound = min(-heap[0][0], cap)
+            if popped and _close(bound, best.value, rel_tol, abs_tol):
+                break  # the rest no longer keeps the gap open
+            _, _, box, cls, split = heapq.heappop(heap)
+            children = _bisect(box, split, scale)
+            if (np.max(box.widths / scale) <= min_rel_width
+                    or any(np.array_equal(c.widths, box.widths) for c in children)):
+                heapq.heappush(heap, (-bound, counter, box, cls, split))
+                counter += 1
+                too_small = not popped
+                break
+            popped += 1
+            for child in children:
+                ccls = cls if cls is Classification.INSIDE else region.classify(child)
+                if ccls is Classification.OUTSIDE:
+                    continue
+                piece = None
+                if ccls is Classification.BOUNDARY and linear:
                     piece = region.linear_piece(child)
                     if piece is None:
                         continue
                     child = piece.box
                     pending.extend(piece.vertex_points())
-                if boundary_upper_bound is not None:
-                    bound = boundary_upper_bound
-            cb = _safe_box_bound(bound, child)
-            cub = min(cb.value, top)  # the parent's bound covers it
+                kids.append((child, ccls, piece))
+                parents.append(bound)
+        if too_small:
+            message = "a box too small to split still holds the largest bound"
+            break
+        for (child, ccls, _), parent, cb in zip(kids, parents, bound_all(kids)):
             boxes += 1
-            heapq.heappush(heap, (-cub, counter, child, ccls, cb.split))
+            # the parent's bound covers the child
+            heapq.heappush(heap, (-min(cb.value, parent), counter, child, ccls, cb.split))
             counter += 1
             pending.append(child.mid)
         if len(pending) >= _CENTRE_BATCH:
@@ -420,19 +477,21 @@ def minimize(lower_bound: Callable[[Box], float | BoxBound],
              region: Region, *,
              point_upper: Callable[[np.ndarray], float] | None = None,
              boundary_lower_bound: Callable[[Box], float | BoxBound] | None = None,
-             **kwargs) -> InfResult:
+             batch_lower_bound: BatchBound | None = None, **kwargs) -> InfResult:
     """Rigorous ``inf_{z in region} f(z)`` by :func:`maximize` of ``-f``.
 
     ``lower_bound(box)`` is a rigorous lower bound of ``f`` over a box; ``point_upper(z)`` an
-    optional rigorous upper bound at a point; ``boundary_lower_bound`` the mirror of
-    ``boundary_upper_bound``; other keywords as in :func:`maximize` (``local_refine`` must
-    then *minimise* ``f``).
+    optional rigorous upper bound at a point; ``boundary_lower_bound`` and
+    ``batch_lower_bound`` the mirrors of ``boundary_upper_bound`` and ``batch_bound``;
+    other keywords as in :func:`maximize` (``local_refine`` must then *minimise* ``f``).
     """
     r = maximize(_negated(lower_bound), lambda Z: -np.asarray(values(Z), dtype=float),
                  region,
                  point_lower=(lambda z: -point_upper(z)) if point_upper is not None else None,
                  boundary_upper_bound=(_negated(boundary_lower_bound)
                                        if boundary_lower_bound is not None else None),
+                 batch_bound=(_negated_batch(batch_lower_bound)
+                              if batch_lower_bound is not None else None),
                  **kwargs)
     return InfResult(lower=None if r.upper is None else -r.upper, upper=-r.lower,
                      witness=r.witness, boxes=r.boxes, gap=r.gap, converged=r.converged,
@@ -523,26 +582,36 @@ def _check_symbols(fn_symbols, region: Region) -> None:
 
 
 def sup_lambda_max(fn: SymmetricMatrixFunction, region: Region, *, local: bool = True,
-                   **kwargs) -> SupResult:
+                   batched: bool = True, **kwargs) -> SupResult:
     """``sup_{z in region} lambda_max(S(z))`` with the Taylor/naive bound, IPOPT refinement
-    (``local=True``) and a rigorous lower bound at the witness."""
+    (``local=True``) and a rigorous lower bound at the witness. With ``batched`` (and when
+    ``fn.batched`` exists: every entry has proved interval enclosures) the boxes are
+    bounded many per call in float intervals, else one at a time in ball arithmetic; the
+    two bounds are the same forms (:mod:`.batched`)."""
     _check_symbols(fn.symbols, region)
     refine = LambdaMaxRefiner(fn.casadi, region, sense="max") if local else None
+    bb = fn.batched if batched else None
     return maximize(fn.lambda_max_bound, fn.lambda_max_values, region, local_refine=refine,
                     point_lower=lambda z: fn.lambda_max_at(z).lower,
                     boundary_upper_bound=lambda b: fn.lambda_max_bound(b, region),
-                    upper_cap=lambda: _reduced_bound(fn, region, 1, kwargs), **kwargs)
+                    batch_bound=None if bb is None else lambda bs, ps: bb.box_bounds(bs, ps),
+                    upper_cap=lambda: _reduced_bound(fn, region, 1, kwargs, batched),
+                    **kwargs)
 
 
 def inf_lambda_min(fn: SymmetricMatrixFunction, region: Region, *, local: bool = True,
-                   **kwargs) -> InfResult:
+                   batched: bool = True, **kwargs) -> InfResult:
     """``inf_{z in region} lambda_min(S(z))``, the mirror of :func:`sup_lambda_max`."""
     _check_symbols(fn.symbols, region)
     refine = LambdaMaxRefiner(fn.casadi, region, sense="min") if local else None
+    bb = fn.batched if batched else None
     return minimize(_lower_bound_of(fn), fn.lambda_min_values, region, local_refine=refine,
                     point_upper=lambda z: fn.lambda_min_at(z).upper,
                     boundary_lower_bound=lambda b: _lower_bound_of(fn)(b, region),
-                    upper_cap=lambda: _reduced_bound(fn, region, -1, kwargs), **kwargs)
+                    batch_lower_bound=None if bb is None else _negated_batch(
+                        lambda bs, ps: bb.box_bounds(bs, ps, -1)),
+                    upper_cap=lambda: _reduced_bound(fn, region, -1, kwargs, batched),
+                    **kwargs)
 
 
 def _lower_bound_of(fn: SymmetricMatrixFunction):
@@ -554,7 +623,7 @@ def _lower_bound_of(fn: SymmetricMatrixFunction):
 
 
 def _reduced_bound(fn: SymmetricMatrixFunction, region: Region, sign: int,
-                   options: dict) -> float | None:
+                   options: dict, batched: bool) -> float | None:
     """sup λ_max(S) (``sign`` 1) or −inf λ_min(S) (``sign`` −1) over Ω, bounded from above
     by the search in fewer variables of :mod:`.invariance` when S is proved constant along
     a direction; None when it is not (or Ω's image is empty)."""
@@ -570,9 +639,9 @@ def _reduced_bound(fn: SymmetricMatrixFunction, region: Region, sign: int,
     sub = Region(image, red.kept)
     opts = {k: v for k, v in options.items() if k != "upper_cap"}
     if sign > 0:
-        res = sup_lambda_max(reduced, sub, **opts)
+        res = sup_lambda_max(reduced, sub, batched=batched, **opts)
         return res.upper
-    res = inf_lambda_min(reduced, sub, **opts)
+    res = inf_lambda_min(reduced, sub, batched=batched, **opts)
     return None if res.lower is None else -res.lower
 
 

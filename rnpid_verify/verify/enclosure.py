@@ -48,6 +48,7 @@ __all__ = [
 # The Taylor form maximises over the 2**d vertices of the box; beyond this many it falls
 # back to a first-order Weyl bound of the linear part (d <= 8 covers every arm we model).
 _MAX_TAYLOR_VERTICES = 2**8
+_NOT_BUILT = object()
 # Functions whose derivatives the Taylor form cannot use (not C^2, or not printable).
 _NON_SMOOTH = (sp.Abs, sp.Min, sp.Max, sp.Piecewise, sp.sign, sp.Heaviside, sp.floor,
                sp.ceiling)
@@ -175,12 +176,16 @@ class SymmetricMatrixFunction:
         self._np = to_numpy(syms, S)
         self._arb_values = to_arb(syms, entries)
         self._pairs = [(j, k) for j in range(d) for k in range(j, d)]
+        self._entries, self._grads, self._hess = entries, None, None
         if self._taylor:
             grads = [[sp.diff(e, z) for e in entries] for z in syms]
             hess = [[sp.diff(g, syms[k]) for g in grads[j]] for j, k in self._pairs]
-            self._arb_point = to_arb(syms, entries + [g for gk in grads for g in gk])
-            self._arb_box = to_arb(syms, entries + [h for hk in hess for h in hk])
-        self._casadi = casadi_function("S", [syms], S, input_names=["z"], output_name="S")
+            self._grads, self._hess = grads, hess
+        # Compiled on first use: a search bounds its boxes either here (ball arithmetic) or
+        # in the batched bound, and refines locally (CasADi) only when asked to.
+        self._arb_taylor: tuple | None = None
+        self._casadi: ca.Function | None = None
+        self._batched: object = _NOT_BUILT
 
     # ------------------------------------------------------------------ properties
     @property
@@ -206,7 +211,41 @@ class SymmetricMatrixFunction:
     @property
     def casadi(self) -> ca.Function:
         """CasADi function ``S(z)`` (input ``z`` of length d, output n x n)."""
+        if self._casadi is None:
+            self._casadi = casadi_function("S", [self._symbols], self._S, input_names=["z"],
+                                           output_name="S")
         return self._casadi
+
+    def _arb_forms(self) -> tuple[Callable, Callable]:
+        """The ball evaluations of the Taylor form: entries and gradients at a point,
+        entries and Hessians over a box."""
+        if self._arb_taylor is None:
+            syms, entries = self._symbols, self._entries
+            self._arb_taylor = (
+                to_arb(syms, entries + [g for gk in self._grads for g in gk]),
+                to_arb(syms, entries + [h for hk in self._hess for h in hk]))
+        return self._arb_taylor
+
+    @property
+    def derivatives(self) -> tuple[list, list | None, list | None]:
+        """The lower-triangle entries (row-major), their gradients ``grads[k][e]`` and their
+        Hessians ``hess[p][e]`` over the pairs ``j <= k`` (None when an entry is not
+        smooth): what both box bounds expand, differentiated once."""
+        return self._entries, self._grads, self._hess
+
+    @property
+    def batched(self):
+        """The many-boxes bound of this function (:class:`.batched.BatchedBound`), or None
+        when an entry uses a function whose interval enclosure is not proved (then only
+        the ball bounds of this class apply). Built on first use."""
+        if self._batched is _NOT_BUILT:
+            from .batched import BatchedBound
+
+            try:
+                self._batched = BatchedBound(self)
+            except ValueError:
+                self._batched = None
+        return self._batched
 
     # ------------------------------------------------------------------ helpers
     def _full(self, tri_balls: Sequence[arb], sign: int = 1) -> list[list[arb]]:
@@ -287,13 +326,14 @@ class SymmetricMatrixFunction:
         if not self._taylor:
             return BoxBound(lambda_max_upper_sym(self._full(self._arb_values(*bb), sign)))
         m, d = self._m, self._d
-        at_box = self._arb_box(*bb)
+        arb_point, arb_box = self._arb_forms()
+        at_box = arb_box(*bb)
         naive = lambda_max_upper_sym(self._full(at_box[:m], sign))
         if not all(x.is_finite() for x in at_box):
             return BoxBound(naive)
         c = box.mid
         cb = point_balls(c)
-        at_c = self._arb_point(*cb)
+        at_c = arb_point(*cb)
         if not all(x.is_finite() for x in at_c):
             return BoxBound(naive)
         s_c = at_c[:m]

@@ -20,16 +20,26 @@ Elementary functions (for formulas compiled by
   non-negative end points, each moved one ulp outwards; the product of lower (upper) bounds
   of non-negative numbers is a lower (upper) bound, so the chain stays rigorous. Even powers
   go through ``|x|`` (``[0, max|x|^k]`` when the interval holds 0), odd powers are monotone.
-* ``sin``, ``cos``, ``tan``, ``exp``, ``log``, ``atan``, ``tanh``, ``sinh``, ``cosh`` are *not*
-  correctly rounded in NumPy. NumPy's own accuracy tests hold its float64 loops (the SIMD
-  ones on AVX-512 machines and the libm fallback elsewhere) to at most 1 ulp from a
-  correctly rounded reference, 2 for ``tanh`` (``numpy/_core/tests/data/umath-validation-
-  set-*.csv``), and glibc's libm documents errors of a few ulp at most for these functions
-  (glibc manual, "Known Maximum Errors in Math Functions"). Each end point value ``y`` is
-  therefore widened by :data:`LIBM_REL_PAD` ``* |y| +`` :data:`LIBM_ABS_PAD`: 16 ulps relative
-  (an ulp of a normal ``y`` is at most ``eps * |y|``) plus the smallest normal number (2^48
-  subnormal ulps), eight times NumPy's tolerance. The tests check the enclosures against
-  python-flint's ``arb`` at many points and intervals on the machine that runs them.
+* ``sin``, ``cos`` and ``tan`` are proved from IEEE arithmetic alone, never from libm. At a
+  float point x (|x| <= :data:`TRIG_MAX_ARG`), ``k = rint(2x/π)`` is any integer (it only
+  keeps the rest small) and ``r = x - k·π/2`` is enclosed in interval arithmetic with π's
+  enclosure; sin r and cos r are the Taylor polynomials of degrees 17 and 16 evaluated by
+  Horner's scheme in interval arithmetic (coefficients enclosed as exact rationals), plus
+  the Lagrange remainder ``|r|^19/19!`` (``|r|^18/18!``), which holds for every real r since
+  every derivative of sin and cos is at most 1 in modulus (below 2e-18 for |r| <= π/4 + ε,
+  an ulp of the value or less).
+  The quadrant ``k mod 4`` (exact for an integer-valued float) maps them to sin x and
+  cos x. ``tan`` is their quotient at the end points.
+* ``exp``, ``log``, ``atan``, ``tanh``, ``sinh``, ``cosh`` are *not* correctly rounded in
+  NumPy, and are not proved here: each end point value ``y`` of NumPy's is widened by
+  :data:`LIBM_REL_PAD` ``* |y| +`` :data:`LIBM_ABS_PAD` -- 16 ulps relative (an ulp of a
+  normal ``y`` is at most ``eps * |y|``) plus the smallest normal number, eight times the
+  tolerance NumPy's own accuracy tests allow its float64 loops (1 ulp, 2 for ``tanh``:
+  ``numpy/_core/tests/data/umath-validation-set-*.csv``); glibc's libm documents errors of
+  a few ulp at most ("Known Maximum Errors in Math Functions"). The tests check these
+  enclosures against python-flint's ``arb``; :data:`PROVED_FUNCTIONS` names the functions
+  whose enclosures are proved, and a rigorous certificate uses only those
+  (:func:`rnpid_verify.derivations.codegen.to_intervals` with ``proved=True``).
 * The range logic is exact: monotone functions take their end points; ``sin``/``cos``
   include ``1`` (``-1``) whenever the interval might contain a maximum (minimum) of the
   function, decided conservatively (the float position ``(x - x_0) / 2 pi`` of an end point
@@ -37,8 +47,7 @@ Elementary functions (for formulas compiled by
   :data:`TRIG_MAX_ARG`, and the test is widened by that slack, so an extremum is never
   missed; a spurious one only adds ``±1`` where the function is within ~1e-17 of it).
   ``tan`` is ``(-inf, inf)`` on an interval that may contain a pole. Beyond
-  :data:`TRIG_MAX_ARG`, where argument reduction is not trusted, ``sin`` and ``cos`` are
-  ``[-1, 1]`` and ``tan`` is ``(-inf, inf)``.
+  :data:`TRIG_MAX_ARG` ``sin`` and ``cos`` are ``[-1, 1]`` and ``tan`` is ``(-inf, inf)``.
 * Exact constants (:meth:`Interval.rational`, :meth:`Interval.decimal`, :meth:`Interval.pi`)
   are the two floats next to the exact rational value (one float when it is one), found by
   Python's correctly rounded integer division and an exact comparison; π lies between two
@@ -62,8 +71,8 @@ from .rigorous_linalg import float_lower, float_upper
 
 __all__ = [
     "Interval", "CONFIG_PAD", "LIBM_REL_PAD", "LIBM_ABS_PAD", "TRIG_MAX_ARG",
-    "TRIG_PHASE_SLACK", "ipow", "sqrt", "sin", "cos", "tan", "exp", "log", "atan", "tanh",
-    "sinh", "cosh",
+    "TRIG_PHASE_SLACK", "PROVED_FUNCTIONS", "ipow", "sqrt", "sin", "cos", "tan", "exp", "log",
+    "atan", "tanh", "sinh", "cosh",
 ]
 
 # Relative widening of a configuration number: covers the decimal reading of a float (half
@@ -83,6 +92,10 @@ TRIG_MAX_ARG = 2.0**20
 # again from the rounding of P, about 1.5e-10 in all for P = pi.
 TRIG_PHASE_SLACK = 2.0**-30
 _TWO_PI = 2 * np.pi
+# The elementary functions whose enclosures are proved (module notes), by name.
+PROVED_FUNCTIONS = frozenset({"sqrt", "sin", "cos", "tan", "Abs"})
+# Number of Taylor terms of the proved sin and cos: degrees 17 and 16 (module notes).
+_TRIG_TERMS = 9
 
 
 def _dn(x):
@@ -96,12 +109,13 @@ def _up(x):
 class Interval:
     """Arrays of intervals [lo, hi] (broadcasting as NumPy does); see the module notes."""
 
-    __slots__ = ("lo", "hi")
+    __slots__ = ("lo", "hi", "_trig")
     __array_ufunc__ = None  # ndarray ∘ Interval defers to Interval's reflected operators
 
     def __init__(self, lo, hi=None):
         self.lo = np.asarray(lo, dtype=float)
         self.hi = self.lo if hi is None else np.asarray(hi, dtype=float)
+        self._trig = None  # (sin, cos) once computed: formulas ask for both of one angle
 
     # -- construction ---------------------------------------------------------------------
     @staticmethod
@@ -139,12 +153,13 @@ class Interval:
 
     def __mul__(self, o):
         o = _iv(o)
-        if np.all(self.lo >= 0) and np.all(o.lo >= 0):  # the common case: no sign cases
-            return Interval(_dn(self.lo * o.lo), _up(self.hi * o.hi))
+        a, b, c, d = self.lo, self.hi, o.lo, o.hi
         with np.errstate(invalid="ignore"):
-            p = np.stack(np.broadcast_arrays(self.lo * o.lo, self.lo * o.hi,
-                                             self.hi * o.lo, self.hi * o.hi))
-        return Interval(_dn(p.min(axis=0)), _up(p.max(axis=0)))
+            p1, p2, p3, p4 = a * c, a * d, b * c, b * d
+            # np.minimum/maximum propagate NaN (inf * 0): an unknown product stays unknown
+            lo = np.minimum(np.minimum(p1, p2), np.minimum(p3, p4))
+            hi = np.maximum(np.maximum(p1, p2), np.maximum(p3, p4))
+        return Interval(_dn(lo), _up(hi))
 
     __rmul__ = __mul__
 
@@ -214,22 +229,29 @@ class Interval:
 
     # -- elementary functions (module notes: widened by LIBM_REL_PAD, exact range logic) ---
     def sin(self) -> Interval:
-        """sin x: the widened end point values, with ±1 where an extremum may lie inside."""
-        return _periodic(self, np.sin, np.pi / 2, -np.pi / 2)
+        """sin x: the proved end point values, with ±1 where an extremum may lie inside."""
+        return self._sin_cos()[0]
 
     def cos(self) -> Interval:
-        """cos x: the widened end point values, with ±1 where an extremum may lie inside."""
-        return _periodic(self, np.cos, 0.0, np.pi)
+        """cos x: the proved end point values, with ±1 where an extremum may lie inside."""
+        return self._sin_cos()[1]
+
+    def _sin_cos(self) -> tuple[Interval, Interval]:
+        if self._trig is None:
+            self._trig = _sin_cos(self)
+        return self._trig
 
     def tan(self) -> Interval:
-        """tan x: monotone between poles; ``(-inf, inf)`` where a pole may lie inside."""
+        """tan x: monotone between poles, sin/cos at the end points; ``(-inf, inf)`` where
+        a pole may lie inside."""
         lo, hi = self.lo, self.hi
         with np.errstate(all="ignore"):
             big = (np.abs(lo) > TRIG_MAX_ARG) | (np.abs(hi) > TRIG_MAX_ARG)
             pole = _may_contain(lo, hi, np.pi / 2, np.pi) | big
-            ylo, yhi = _widen(np.tan(lo), np.tan(hi))
-            out_lo = np.where(pole, -np.inf, ylo)
-            out_hi = np.where(pole, np.inf, yhi)
+            t_lo = _tan_point(np.where(big, 0.0, lo))
+            t_hi = _tan_point(np.where(big, 0.0, hi))
+            out_lo = np.where(pole, -np.inf, t_lo.lo)
+            out_hi = np.where(pole, np.inf, t_hi.hi)
         return _nan_where_unknown(self, out_lo, out_hi)
 
     def exp(self) -> Interval:
@@ -430,21 +452,108 @@ def _nan_where_unknown(x: Interval, lo: np.ndarray, hi: np.ndarray) -> Interval:
     return Interval(np.where(nan, np.nan, lo), np.where(nan, np.nan, hi))
 
 
-def _periodic(x: Interval, f, x_max: float, x_min: float) -> Interval:
-    """sin or cos (``f``) of ``x``, whose maxima are at ``x_max + 2 pi k`` and minima at
-    ``x_min + 2 pi k``: the widened end point values, with 1 (-1) where a maximum (minimum)
-    may lie in the interval, and ``[-1, 1]`` beyond :data:`TRIG_MAX_ARG`."""
+def _taylor_rest(m: np.ndarray, p: int) -> np.ndarray:
+    """``E >= m^p / p!``: the Lagrange remainder of sin or cos after the term of degree
+    p - 1, for any ``|r| <= m`` (every derivative is at most 1 in modulus)."""
+    return _up(_pow_up(m, p) * _rational(1, math.factorial(p)).hi)
+
+
+def _trig_terms(first: int) -> tuple[np.ndarray, np.ndarray]:
+    """End points, shape (terms, 1), of ``(-1)^i / (2i + first)!``."""
+    c = [_rational((-1) ** i, math.factorial(2 * i + first)) for i in range(_TRIG_TERMS)]
+    return (np.array([[float(x.lo)] for x in c]), np.array([[float(x.hi)] for x in c]))
+
+
+# Rows: sin r / r and cos r as polynomials in t = r^2 (coefficients of sin, then of cos).
+_SIN_LO, _SIN_HI = _trig_terms(1)
+_COS_LO, _COS_HI = _trig_terms(0)
+_TERMS_LO = np.stack([_SIN_LO, _COS_LO])          # (2, terms, 1)
+_TERMS_HI = np.stack([_SIN_HI, _COS_HI])
+_HALF_PI_LO, _HALF_PI_HI = float(_PI.lo) * 0.5, float(_PI.hi) * 0.5  # halving is exact
+_TWO_OVER_PI = 2 / np.pi
+
+
+def _sin_cos_point(x: np.ndarray) -> tuple[Interval, Interval]:
+    """Proved enclosures of sin x and cos x at float points ``|x| <=`` :data:`TRIG_MAX_ARG`
+    (module notes): IEEE arithmetic only, no libm. Both polynomials run in one Horner loop
+    over stacked arrays; each product and sum is rounded outwards."""
+    shape = np.shape(x)
+    x = np.asarray(x, dtype=float).reshape(-1)
+    with np.errstate(all="ignore"):
+        k = np.rint(x * _TWO_OVER_PI)
+        # k·π/2 for an integer-valued k: the ends of π/2 matched to k's sign
+        neg = k < 0
+        p_lo = _dn(k * np.where(neg, _HALF_PI_HI, _HALF_PI_LO))
+        p_hi = _up(k * np.where(neg, _HALF_PI_LO, _HALF_PI_HI))
+        r_lo, r_hi = _dn(x - p_hi), _up(x - p_lo)
+        m = np.maximum(np.abs(r_lo), np.abs(r_hi))
+        straddles = (r_lo < 0) & (r_hi > 0)
+        t_lo = np.where(straddles, 0.0, np.maximum(_dn(np.minimum(r_lo * r_lo, r_hi * r_hi)),
+                                                   0.0))
+        t_hi = _up(m * m)
+        # Horner in t >= 0 for both rows: [a] * [t] has ends min(a_lo t) and max(a_hi t).
+        a_lo, a_hi = _TERMS_LO[:, -1], _TERMS_HI[:, -1]
+        for i in range(_TRIG_TERMS - 2, -1, -1):
+            lo = _dn(np.minimum(a_lo * t_lo, a_lo * t_hi))
+            hi = _up(np.maximum(a_hi * t_lo, a_hi * t_hi))
+            a_lo, a_hi = _dn(lo + _TERMS_LO[:, i]), _up(hi + _TERMS_HI[:, i])
+        # sin r = r · (first row) + rest; cos r = second row + rest
+        q_lo, q_hi = a_lo[0], a_hi[0]
+        prods = np.stack([r_lo * q_lo, r_lo * q_hi, r_hi * q_lo, r_hi * q_hi])
+        e_s = _taylor_rest(m, 2 * _TRIG_TERMS + 1)
+        e_c = _taylor_rest(m, 2 * _TRIG_TERMS)
+        s = Interval(_dn(_dn(prods.min(axis=0)) - e_s), _up(_up(prods.max(axis=0)) + e_s))
+        c = Interval(_dn(a_lo[1] - e_c), _up(a_hi[1] + e_c))
+        quadrant = np.mod(k, 4)
+    # sin(r + kπ/2) is sin r, cos r, -sin r, -cos r for k = 0, 1, 2, 3 (mod 4); cos is
+    # cos r, -sin r, -cos r, sin r.
+    odd = (quadrant == 1) | (quadrant == 3)
+    sin_neg = quadrant >= 2
+    cos_neg = (quadrant == 1) | (quadrant == 2)
+    a = Interval(np.where(odd, c.lo, s.lo), np.where(odd, c.hi, s.hi))  # ±sin x
+    b = Interval(np.where(odd, s.lo, c.lo), np.where(odd, s.hi, c.hi))  # ±cos x
+    sin_x = Interval(np.where(sin_neg, -a.hi, a.lo), np.where(sin_neg, -a.lo, a.hi))
+    cos_x = Interval(np.where(cos_neg, -b.hi, b.lo), np.where(cos_neg, -b.lo, b.hi))
+    return _clip_unit(sin_x, shape), _clip_unit(cos_x, shape)
+
+
+def _clip_unit(y: Interval, shape: tuple[int, ...]) -> Interval:
+    return Interval(np.maximum(y.lo, -1.0).reshape(shape),
+                    np.minimum(y.hi, 1.0).reshape(shape))
+
+
+def _tan_point(x: np.ndarray) -> Interval:
+    """A proved enclosure of tan x at float points (``(-inf, inf)`` where cos x may be 0)."""
+    s, c = _sin_cos_point(x)
+    return s / c
+
+
+def _sin_cos(x: Interval) -> tuple[Interval, Interval]:
+    """sin and cos of ``x``: the hull of the proved end point values (each function is
+    monotone between its extrema), with 1 (-1) where a maximum (minimum) may lie in the
+    interval (sin: maxima at π/2 + 2πk, minima at -π/2 + 2πk; cos: at 0 and π), and
+    ``[-1, 1]`` beyond :data:`TRIG_MAX_ARG`."""
     lo, hi = x.lo, x.hi
     with np.errstate(all="ignore"):
         big = (np.abs(lo) > TRIG_MAX_ARG) | (np.abs(hi) > TRIG_MAX_ARG)
         lo_c = np.where(big, 0.0, lo)
-        hi_c = np.where(big, 0.0, hi)
-        ylo, yhi = _widen(f(lo_c), f(hi_c))
-        has_max = _may_contain(lo_c, hi_c, x_max, _TWO_PI) | big
-        has_min = _may_contain(lo_c, hi_c, x_min, _TWO_PI) | big
-        out_lo = np.where(has_min, -1.0, np.maximum(ylo, -1.0))
-        out_hi = np.where(has_max, 1.0, np.minimum(yhi, 1.0))
-    return _nan_where_unknown(x, out_lo, out_hi)
+        if hi is lo:  # point intervals: one evaluation
+            hi_c = lo_c
+            ends = _sin_cos_point(lo_c)
+            at_lo = at_hi = ends
+        else:
+            hi_c = np.where(big, 0.0, hi)
+            s, c = _sin_cos_point(np.stack(np.broadcast_arrays(lo_c, hi_c)))
+            at_lo, at_hi = (s[0], c[0]), (s[1], c[1])
+        out = []
+        for which, (x_max, x_min) in enumerate(((np.pi / 2, -np.pi / 2), (0.0, np.pi))):
+            has_max = _may_contain(lo_c, hi_c, x_max, _TWO_PI) | big
+            has_min = _may_contain(lo_c, hi_c, x_min, _TWO_PI) | big
+            y_lo, y_hi = at_lo[which], at_hi[which]
+            out.append(_nan_where_unknown(
+                x, np.where(has_min, -1.0, np.minimum(y_lo.lo, y_hi.lo)),
+                np.where(has_max, 1.0, np.maximum(y_lo.hi, y_hi.hi))))
+    return out[0], out[1]
 
 
 def ipow(x: Interval, k: int) -> Interval:

@@ -20,16 +20,11 @@ from flint import arb
 from rnpid_verify.derivations.codegen import to_arb, to_intervals, to_numpy
 from rnpid_verify.derivations.model import build_model
 from rnpid_verify.derivations.quantities import bound_quantities
-from rnpid_verify.verify.batched import (
-    BatchedBound,
-    lambda_max_upper_batch,
-    maximize_batched,
-    sup_lambda_max_batched,
-)
-from rnpid_verify.verify.boxes import Box, Region
-from rnpid_verify.verify.branch_and_bound import sup_lambda_max
+from rnpid_verify.verify.batched import BatchedBound, lambda_max_upper_batch
+from rnpid_verify.verify.boxes import Box, Classification, Region
+from rnpid_verify.verify.branch_and_bound import inf_lambda_min, maximize, sup_lambda_max
 from rnpid_verify.verify.enclosure import SymmetricMatrixFunction, norm_embedding
-from rnpid_verify.verify.interval import TRIG_MAX_ARG, Interval
+from rnpid_verify.verify.interval import PROVED_FUNCTIONS, TRIG_MAX_ARG, Interval
 from rnpid_verify.verify.rigorous_linalg import exact_positive_definite
 from rnpid_verify.verify.workspace import workspace_region
 
@@ -128,6 +123,32 @@ def test_elementary_functions_enclose_arb_at_points(name, precise):
     out = f_iv(Interval(x))
     for i, xi in enumerate(x):
         _assert_holds(out, i, f_arb(arb(float(xi))), f"{name}({xi!r})", bounds)
+
+
+def test_sin_cos_tan_never_call_libm(monkeypatch):
+    """Their enclosures are proved from + - * and rounding alone (interval module notes):
+    with NumPy's sin, cos and tan gone they still enclose arb's values."""
+    def gone(*args, **kwargs):
+        raise AssertionError("libm called")
+
+    x = np.concatenate([np.linspace(-7, 7, 301), [0.0, 1e-300, 2.0**19 + 0.3]])
+    ref = {"sin": [arb(float(v)).sin() for v in x], "cos": [arb(float(v)).cos() for v in x],
+           "tan": [arb(float(v)).tan() for v in x]}
+    for name in ("sin", "cos", "tan"):
+        monkeypatch.setattr(np, name, gone)
+    for name in ("sin", "cos", "tan"):
+        out = FUNCTIONS[name][0](Interval(x))
+        for i, y in enumerate(ref[name]):
+            _assert_holds(out, i, y, f"{name}({x[i]!r})", FUNCTIONS[name][2])
+
+
+def test_proved_sin_and_cos_are_a_few_ulps_wide():
+    """At joint angles the proved enclosures are as sharp as rounding allows: a few ulps of
+    the value, or of the argument where the value is near 0 (x - kπ/2 is that exact)."""
+    x = np.random.default_rng(3).uniform(-10, 10, 5000)
+    for iv in (Interval(x).sin(), Interval(x).cos()):
+        scale = np.maximum(np.abs(iv.hi), np.abs(x))
+        assert np.all(iv.hi - iv.lo <= 8 * np.spacing(scale))
 
 
 @pytest.mark.parametrize("name", sorted(FUNCTIONS))
@@ -460,16 +481,37 @@ def test_nan_and_infinite_boxes_get_no_bound(real_functions):
 
 @pytest.mark.parametrize("expr, lo, hi", [
     (1 / q1, -1.0, 1.0),                 # a pole in the box
-    (sp.exp(q1), 800.0, 801.0),          # overflow of the entry
     (q1**400, 1e3, 1e3 + 1),             # overflow of a power
     (sp.sqrt(q1), -1.0, 1.0),            # undefined on part of the box
-    (sp.log(q1), -2.0, -1.0),            # undefined on the whole box
-    (sp.cosh(q1) - sp.sinh(q1), 709.0, 711.0),  # inf - inf inside the formula
+    (sp.sqrt(q1), -2.0, -1.0),           # undefined on the whole box
+    (q1**300 - (q1 + 1)**300, 1e3, 2e3),  # inf - inf inside the formula
+    (sp.tan(q1), 1.0, 2.0),              # a pole of tan inside
 ])
 def test_overflow_and_undefined_values_give_inf(expr, lo, hi):
     fn = SymmetricMatrixFunction(sp.Matrix([[expr, 0], [0, 1]]), (q1,))
     ub = BatchedBound(fn).lambda_max_upper(np.array([[lo]]), np.array([[hi]]))
     assert ub[0] == np.inf
+
+
+@pytest.mark.parametrize("expr", [sp.exp(q1), sp.tanh(q1), sp.log(2 + q1), sp.atan(q1),
+                                  (2 + q1) ** R(1, 3)])
+def test_functions_without_a_proved_enclosure_are_left_to_ball_arithmetic(expr):
+    """exp, tanh, log, atan and fractional powers rest on libm's documented accuracy in
+    Interval, not on a proof: a certificate's function using one has no batched bound, and
+    its search runs one box at a time in ball arithmetic, with the same answer."""
+    fn = SymmetricMatrixFunction(sp.Matrix([[expr, 0], [0, sp.sin(q2)]]), (q1, q2))
+    with pytest.raises(ValueError, match="proved"):
+        BatchedBound(fn)
+    assert fn.batched is None
+    region = Region(Box([0.0, 0.0], [1.0, 1.0]), (q1, q2))
+    res = sup_lambda_max(fn, region, local=False)
+    exact = max(float(expr.subs(q1, 0)), float(expr.subs(q1, 1)), math.sin(1.0))
+    assert res.converged and res.upper >= exact >= res.lower
+
+
+def test_sin_and_cos_are_proved_rather_than_padded():
+    assert {"sin", "cos", "tan", "sqrt"} <= PROVED_FUNCTIONS
+    assert not {"exp", "log", "tanh", "atan", "sinh", "cosh"} & PROVED_FUNCTIONS
 
 
 def test_misuse_is_refused(real_functions):
@@ -484,7 +526,7 @@ def test_misuse_is_refused(real_functions):
 def test_three_variables_and_a_6x6_embedding():
     """d = 3 (eight vertices) and a 3x3 matrix under the embedding (6x6, LDL^T path)."""
     A = sp.Matrix([[sp.cos(q1), sp.sin(q2) * q3, 1], [q1 * q2, sp.cos(q3), sp.sin(q1 + q3)],
-                   [R(1, 3), q2**2, sp.exp(q3 / 2)]])
+                   [R(1, 3), q2**2, sp.sqrt(2 + q3)]])
     fn = SymmetricMatrixFunction(norm_embedding(A), (q1, q2, q3))
     rng = np.random.default_rng(9)
     c = rng.uniform(-1, 1, (400, 3))
@@ -498,41 +540,113 @@ def test_three_variables_and_a_6x6_embedding():
 
 # ---------------------------------------------------------------------- branch and bound
 @pytest.mark.parametrize("case", ["paper_case1", "certified_two_link"])
-@pytest.mark.parametrize("name", ["sup_norm_Jhat_inv", "sup_norm_Jhat_invT_M"])
-def test_maximize_batched_matches_maximize(real_functions, case, name):
+@pytest.mark.parametrize("name", ["sup_norm_Jhat_inv", "sup_norm_Jhat_invT_M", "mixed_4x4"])
+def test_the_batched_search_matches_the_ball_search(real_functions, case, name):
+    """sup_lambda_max and inf_lambda_min bound many boxes per call in float intervals by
+    default; one box at a time in ball arithmetic they reach the same values, and both
+    dominate a dense sample of Ω (whose slanted boundary the polytope bounds follow)."""
     region, fns = real_functions[case]
     fn = fns[name]
     rel_tol = 1e-3
-    ref = sup_lambda_max(fn, region, rel_tol=rel_tol, local=False)
-    res = sup_lambda_max_batched(fn, region, rel_tol=rel_tol, local=False)
-    assert res.converged and ref.converged
-    assert res.upper >= res.lower and res.lower_rigorous
     rng = np.random.default_rng(1)
     Z = region.box.sample(20000, rng)
     Z = Z[region.feasible_mask(Z)]
-    assert res.upper >= np.nanmax(fn.lambda_max_values(Z))
-    assert abs(res.upper - ref.upper) <= rel_tol * abs(ref.upper)
+    for search, values, sign in ((sup_lambda_max, fn.lambda_max_values, 1),
+                                 (inf_lambda_min, fn.lambda_min_values, -1)):
+        ref = search(fn, region, rel_tol=rel_tol, local=False, batched=False)
+        res = search(fn, region, rel_tol=rel_tol, local=False)
+        proved = res.upper if sign > 0 else res.lower
+        attained = res.lower if sign > 0 else res.upper
+        assert res.converged and ref.converged
+        assert sign * (proved - attained) >= 0
+        assert sign * (proved - np.nanmax(sign * values(Z)) * sign) >= 0
+        want = ref.upper if sign > 0 else ref.lower
+        assert abs(proved - want) <= 2 * rel_tol * abs(want)
 
 
-def test_maximize_batched_with_the_batched_bound_everywhere():
-    """No boundary bound: boundary boxes get the batched bound of their whole box (sound);
-    a region without constraints reaches the closed form of sup lambda_max(M)."""
+def test_polytope_bounds_hold_on_the_polytope_and_beat_the_whole_box(real_functions):
+    """On boxes cut by Ω's slanted boundary the batched bound over the exact polytope
+    dominates a sample of the polytope, is never above the bound of the whole box, and
+    is never much above the ball bound of the same polytope (often below it: the norm
+    embedding's closed form through the Gram matrix is sharper on wide boxes)."""
+    region, fns = real_functions["paper_case1"]
+    assert region.has_linear_constraints
+    fn = fns["sup_norm_Jhat_invT_M"]
+    rng = np.random.default_rng(12)
+    boxes, pieces = [], []
+    while len(boxes) < 200:
+        L, U = _random_sub_boxes(region.box, 1, rng)
+        box = Box(L[0], U[0])
+        if region.classify(box) is not Classification.BOUNDARY:
+            continue
+        piece = region.linear_piece(box)
+        if piece is None:
+            continue
+        boxes.append(piece.box)
+        pieces.append(piece)
+    poly = [b.value for b in fn.batched.box_bounds(boxes, pieces)]
+    whole = [b.value for b in fn.batched.box_bounds(boxes, [None] * len(boxes))]
+    ball = [fn.lambda_max_upper(b, region) for b in boxes]
+    for b, piece, p, w, a in zip(boxes, pieces, poly, whole, ball):
+        Z = b.sample(400, rng)
+        Z = np.vstack([Z[region.feasible_mask(Z)], piece.vertex_points()])
+        Z = Z[region.feasible_mask(Z)]
+        if Z.shape[0]:
+            assert p >= np.nanmax(fn.lambda_max_values(Z))
+        assert p <= w * (1 + 1e-12)
+        assert p <= a * 1.05
+    poly, ball, whole = np.array(poly), np.array(ball), np.array(whole)
+    finite = np.isfinite(poly) & np.isfinite(ball)
+    assert np.mean(finite) > 0.5 and np.all(np.isfinite(poly)[np.isfinite(ball)])
+    assert np.median(poly[finite] / ball[finite]) <= 1 + 1e-9
+    assert np.mean(poly[finite] < whole[finite]) > 0.3  # the polytope is smaller
+
+
+def test_the_batched_bound_names_the_axis_of_its_remainder():
+    """S is curved along q1 and linear in q2: the Taylor remainder (which beats the naive
+    bound q1 - q1^2 ⊂ [0.04, 0.44] here) lives along q1, which the bound asks to be cut, as
+    the ball bound does."""
+    fn = SymmetricMatrixFunction(sp.Matrix([[q1 - q1**2 + q2 / 100]]), (q1, q2))
+    box = Box([0.4, 0.2], [0.6, 0.3])
+    [b] = fn.batched.box_bounds([box], [None])
+    assert b.split == 0 == fn.lambda_max_bound(box).split
+
+
+def test_maximize_with_the_batched_bound_everywhere():
+    """A region without constraints reaches the closed form of sup lambda_max(M)."""
     M = sp.Matrix([[R(32, 5), R(16, 5) * sp.cos(q2 - q1)], [R(16, 5) * sp.cos(q2 - q1), R(16, 5)]])
     fn = SymmetricMatrixFunction(M, (q1, q2))
     region = Region(Box([0.2, -0.3], [1.6, 0.9]), (q1, q2))
-    res = maximize_batched(BatchedBound(fn).lambda_max_upper, fn.lambda_max_values, region,
-                           rel_tol=1e-6, batch=16)
+    res = maximize(fn.lambda_max_bound, fn.lambda_max_values, region, rel_tol=1e-6,
+                   batch_bound=fn.batched.box_bounds, batch=16)
     exact = 4.8 + math.sqrt(1.6**2 + 3.2**2)  # cos(q2 - q1) = 1 on q1 = q2
     assert res.converged and res.upper >= exact - 1e-12
     assert res.upper <= exact * (1 + 1e-6)
 
 
-def test_maximize_batched_respects_the_budget_and_refuses_bad_options():
+def test_batched_maximize_respects_the_budget_and_refuses_bad_options():
     fn = SymmetricMatrixFunction(sp.Matrix([[sp.sin(5 * q1) * sp.cos(3 * q2)]]), (q1, q2))
     region = Region(Box([0.0, 0.0], [3.0, 3.0]), (q1, q2))
-    bound = BatchedBound(fn).lambda_max_upper
-    res = maximize_batched(bound, fn.lambda_max_values, region, rel_tol=0.0, abs_tol=0.0,
-                           box_budget=300, batch=64)
+    kwargs = dict(batch_bound=fn.batched.box_bounds, batch=64)
+    res = maximize(fn.lambda_max_bound, fn.lambda_max_values, region, rel_tol=0.0,
+                   abs_tol=0.0, box_budget=300, **kwargs)
     assert not res.converged and "budget" in res.message and res.boxes <= 301
     with pytest.raises(ValueError, match="batch"):
-        maximize_batched(bound, fn.lambda_max_values, region, batch=0)
+        maximize(fn.lambda_max_bound, fn.lambda_max_values, region, batch=0)
+
+
+def test_a_failing_batch_bound_bounds_nothing():
+    """A batch bound that raises an arithmetic error, or returns NaN or -inf, leaves its
+    boxes unbounded (inf): the search never reports a finite bound from them."""
+    fn = SymmetricMatrixFunction(sp.Matrix([[sp.sin(q1) + q2]]), (q1, q2))
+    region = Region(Box([0.0, 0.0], [1.0, 1.0]), (q1, q2))
+
+    def raising(boxes, pieces):
+        raise ZeroDivisionError
+
+    for bad in (raising, lambda bs, ps: [type(b)(math.nan) for b in fn.batched.box_bounds(
+            bs, ps)], lambda bs, ps: [type(b)(-math.inf) for b in fn.batched.box_bounds(bs,
+                                                                                      ps)]):
+        res = maximize(fn.lambda_max_bound, fn.lambda_max_values, region, batch_bound=bad,
+                       box_budget=50)
+        assert res.upper is None and not res.converged
