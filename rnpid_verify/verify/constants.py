@@ -124,9 +124,9 @@ class ConstantsEngine:
         fn = SymmetricMatrixFunction(norm_embedding(A), self.model.q)
         res = sup_lambda_max(fn, self.region, **self._options(name))
         return self._store(name, _from_sup(
-            res, "branch and bound, arb ball arithmetic with second-order Taylor forms "
-                 "(spectral norm as λ_max of [[0, A], [Aᵀ, 0]]); lower value by sampling + "
-                 "IPOPT", what, time.perf_counter() - t))
+            res, f"branch and bound, {fn.arithmetic} (spectral norm as λ_max of "
+                 f"[[0, A], [Aᵀ, 0]]); lower value by sampling + IPOPT", what,
+            time.perf_counter() - t))
 
     def _store(self, name: str, c: ConstantBound) -> ConstantBound:
         self.cache[name] = c
@@ -140,19 +140,19 @@ class ConstantsEngine:
     # -- the constants ------------------------------------------------------------------
     def lambda_min_M(self) -> ConstantBound:
         t = time.perf_counter()
-        res = inf_lambda_min(SymmetricMatrixFunction(self.model.M, self.model.q), self.region,
-                             **self._bb)
+        fn = SymmetricMatrixFunction(self.model.M, self.model.q)
+        res = inf_lambda_min(fn, self.region, **self._bb)
         return self._store("lambda_min_M", _from_inf(
-            res, "branch and bound, arb ball arithmetic with Taylor forms",
+            res, f"branch and bound, {fn.arithmetic}",
             "λ_m{M} of (6): inf over Ω of the smallest eigenvalue of M(q)",
             time.perf_counter() - t))
 
     def lambda_max_M(self) -> ConstantBound:
         t = time.perf_counter()
-        res = sup_lambda_max(SymmetricMatrixFunction(self.model.M, self.model.q), self.region,
-                             **self._bb)
+        fn = SymmetricMatrixFunction(self.model.M, self.model.q)
+        res = sup_lambda_max(fn, self.region, **self._bb)
         return self._store("lambda_max_M", _from_sup(
-            res, "branch and bound, arb ball arithmetic with Taylor forms",
+            res, f"branch and bound, {fn.arithmetic}",
             "λ_M{M} of (6): sup over Ω of the largest eigenvalue of M(q)",
             time.perf_counter() - t))
 
@@ -196,8 +196,8 @@ class ConstantsEngine:
             box = Box(np.r_[self.region.box.lower, -np.ones(n - 1)],
                       np.r_[self.region.box.upper, np.ones(n - 1)])
             region = Region(box, syms, self.region.constraints)
-            res = sup_lambda_max(SymmetricMatrixFunction(norm_embedding(expr), syms), region,
-                                 **self._options("k_c"))
+            fn = SymmetricMatrixFunction(norm_embedding(expr), syms)
+            res = sup_lambda_max(fn, region, **self._options("k_c"))
             boxes += res.boxes
             uppers.append(res.upper)
             messages.append(f"face u_{k + 1} = 1: {res.message}")
@@ -208,8 +208,8 @@ class ConstantsEngine:
         gap = None if upper is None else (upper - best.lower) / max(abs(upper), 1e-300)
         return self._store("k_c", ConstantBound(
             upper=upper, lower=best.lower, witness_q=best.witness_q,
-            method="branch and bound over (q, u) on the faces of the unit cube, arb Taylor "
-                   "forms", rigorous=upper is not None,
+            method=f"branch and bound over (q, u) on the faces of the unit cube, "
+                   f"{fn.arithmetic}", rigorous=upper is not None,
             detail="k_c of (8): sup over Ω and unit v of ‖C(q, v)v‖. " + "; ".join(messages),
             gap=gap, boxes=boxes,
             seconds=time.perf_counter() - t))
@@ -303,9 +303,10 @@ class ConstantsEngine:
         t = time.perf_counter()
         Kv = _exact_matrix(self.config.gains()["K_v"])
         S = symmetric_part(self.quantities.Jhat_invT * Kv * self.quantities.Jhat_inv)
-        res = sup_lambda_max(SymmetricMatrixFunction(S, self.model.q), self.region, **self._bb)
+        fn = SymmetricMatrixFunction(S, self.model.q)
+        res = sup_lambda_max(fn, self.region, **self._bb)
         return self._store("sup_lambda_max_Jhat_invT_Kv_Jhat_inv", _from_sup(
-            res, "branch and bound, arb ball arithmetic with Taylor forms",
+            res, f"branch and bound, {fn.arithmetic}",
             "sup over Ω of λ_M{Ĵ⁻ᵀ(q)K_vĴ⁻¹(q)}, in (34)", time.perf_counter() - t))
 
     def sup_abs_g_hat(self) -> ConstantBound:
@@ -316,8 +317,8 @@ class ConstantsEngine:
         per_axis, best = [], None
         for i in range(self.model.n):
             gi = scale * self.model.g[i]
-            res = sup_lambda_max(SymmetricMatrixFunction(norm_embedding(sp.Matrix([[gi]])),
-                                                         self.model.q), self.region, **self._bb)
+            fn = SymmetricMatrixFunction(norm_embedding(sp.Matrix([[gi]])), self.model.q)
+            res = sup_lambda_max(fn, self.region, **self._bb)
             per_axis.append(res)
             if best is None or res.lower > best.lower:
                 best = res
@@ -326,7 +327,7 @@ class ConstantsEngine:
         self.g_hat_per_joint = uppers
         return self._store("sup_abs_g_hat", ConstantBound(
             upper, float(best.lower), None if best.witness is None else best.witness.tolist(),
-            "branch and bound per joint, arb Taylor forms", upper is not None,
+            f"branch and bound per joint, {fn.arithmetic}", upper is not None,
             detail="sup over Ω of |ĝ_i(q)| per joint: " + ", ".join(
                 f"{u:.6g}" if u is not None else "none" for u in uppers),
             seconds=time.perf_counter() - t))

@@ -234,6 +234,15 @@ class SymmetricMatrixFunction:
         return self._entries, self._grads, self._hess
 
     @property
+    def arithmetic(self) -> str:
+        """How a search bounds this function's boxes, in words for a certificate's
+        ``method`` (the batched float intervals where they apply, else ball arithmetic)."""
+        if self.batched is not None:
+            return ("second-order Taylor forms in outward-rounded float intervals, many "
+                    "boxes per call (sin and cos proved from IEEE arithmetic)")
+        return "arb ball arithmetic with second-order Taylor forms"
+
+    @property
     def batched(self):
         """The many-boxes bound of this function (:class:`.batched.BatchedBound`), or None
         when an entry uses a function whose interval enclosure is not proved (then only
