@@ -27,6 +27,7 @@ import numpy as np
 import sympy as sp
 from flint import arb, arb_mat
 
+from ..derivations.calculus import gradients_and_hessians
 from ..derivations.codegen import casadi_function, to_arb, to_numpy
 from .boxes import Box, Region, point_balls
 from .rigorous_linalg import (
@@ -178,9 +179,7 @@ class SymmetricMatrixFunction:
         self._pairs = [(j, k) for j in range(d) for k in range(j, d)]
         self._entries, self._grads, self._hess = entries, None, None
         if self._taylor:
-            grads = [[sp.diff(e, z) for e in entries] for z in syms]
-            hess = [[sp.diff(g, syms[k]) for g in grads[j]] for j, k in self._pairs]
-            self._grads, self._hess = grads, hess
+            self._grads, self._hess = gradients_and_hessians(entries, syms)
         # Compiled on first use: a search bounds its boxes either here (ball arithmetic) or
         # in the batched bound, and refines locally (CasADi) only when asked to.
         self._arb_taylor: tuple | None = None
@@ -456,6 +455,14 @@ class SymmetricMatrixFunction:
         return -self._upper(box, -1, region).value
 
 
+def _jacobian_and_hessians(exprs: list[sp.Expr], syms) -> tuple[sp.Matrix, list[sp.Expr]]:
+    """The Jacobian (rows: the expressions) and, expression by expression, the second
+    derivatives over the pairs ``j <= k``."""
+    grads, hess = gradients_and_hessians(exprs, syms)
+    J = sp.Matrix([[grads[k][i] for k in range(len(syms))] for i in range(len(exprs))])
+    return J, [hess[p][i] for i in range(len(exprs)) for p in range(len(hess))]
+
+
 def _symmetric_norm_upper(S: list[list[arb]]) -> float:
     """``||S||_2`` for every symmetric member, by ``min(Frobenius, max row sum)`` of the
     entrywise absolute upper bounds (cheap: for remainders and first-order terms)."""
@@ -649,17 +656,18 @@ class RatioFunction:
         self._ze_float = np.array([float(e) for e in ze_exprs])
         self._N_np, self._D_np = to_numpy(syms, list(Nm)), to_numpy(syms, list(Dm))
         self._N_arb, self._D_arb = to_arb(syms, list(Nm)), to_arb(syms, list(Dm))
-        JN, JD = Nm.jacobian(syms), Dm.jacobian(syms)
-        self._JN_arb, self._JD_arb = to_arb(syms, JN), to_arb(syms, JD)
         self._pairs = [(j, k) for j in range(d) for k in range(j, d)]
         self._taylor = (not any(e.has(*_NON_SMOOTH) for e in list(Nm) + list(Dm))
                         and all(hasattr(f, "jet_ball") for f in self._sigmas))
         if self._taylor:
-            def hessians(J):
-                return [J[i, j].diff(syms[k]) for i in range(J.rows) for j, k in self._pairs]
+            (JN, HN), (JD, HD) = (_jacobian_and_hessians(list(X), syms) for X in (Nm, Dm))
+        else:
+            JN, JD = Nm.jacobian(syms), Dm.jacobian(syms)
+        self._JN_arb, self._JD_arb = to_arb(syms, JN), to_arb(syms, JD)
+        if self._taylor:
             self._taylor_point = to_arb(syms, list(Nm) + list(JN) + list(Dm) + list(JD))
-            self._taylor_box = to_arb(syms, list(Nm) + list(JN) + hessians(JN) + list(Dm)
-                                      + list(JD) + hessians(JD))
+            self._taylor_box = to_arb(syms, list(Nm) + list(JN) + HN + list(Dm) + list(JD)
+                                      + HD)
         for name, f in (("N", self._N_arb), ("D", self._D_arb)):
             if not all(b.contains(0) for b in f(*self._ze_balls)):
                 raise ValueError(f"RatioFunction: {name}(z_e) is not 0")

@@ -1,0 +1,103 @@
+"""Exact derivatives of SymPy expressions, computed by SymEngine.
+
+Every box bound of the certificate expands its function to second order, so each function
+is differentiated twice before it is compiled. SymPy's ``diff`` on the rational
+trigonometric entries of Ĵ⁻¹, Ĵ⁻ᵀM and the like takes a quarter of a second per function
+and was most of what a two-link certificate cost once its searches were batched; SymEngine
+(the C++ core of the SymPy project, with the same symbolic semantics) differentiates the
+same expressions exactly about a hundred times faster. The results are converted back to
+SymPy, with the caller's symbols (and their assumptions) restored, so that every back end
+of :mod:`.codegen` prints them as before.
+
+An expression with a floating-point number or a function that SymEngine does not convert
+is differentiated by SymPy instead: a float would come back as a 53-bit double whatever its
+precision was, and an unknown function must not be guessed. The tests compare both ways on
+the examples' functions, exactly.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import sympy as sp
+
+__all__ = ["jacobian_rows", "gradients_and_hessians"]
+
+
+def _symengine():
+    try:
+        import symengine
+    except ImportError:  # pragma: no cover - a declared dependency
+        return None
+    return symengine
+
+
+# What SymEngine differentiates exactly as SymPy does: smooth elementary functions. Anything
+# else (Abs, Min, Max, Piecewise, sign, Heaviside, floor, ...: SymEngine leaves some
+# derivatives unevaluated and takes Heaviside's as 0 where SymPy gives DiracDelta) goes to
+# SymPy.
+_SMOOTH = (sp.Symbol, sp.Integer, sp.Rational, sp.Add, sp.Mul, sp.Pow, sp.sin, sp.cos,
+           sp.tan, sp.exp, sp.log, sp.tanh, sp.sinh, sp.cosh, sp.atan)
+
+
+def _smooth(e: sp.Expr) -> bool:
+    return all(isinstance(node, _SMOOTH) or node is sp.pi or node.is_Rational
+               for node in sp.preorder_traversal(e))
+
+
+def _convert(exprs: list[sp.Expr], symbols: list[sp.Symbol]):
+    """``(symengine, expressions, symbols)`` as SymEngine objects, or None where converting
+    is not exact: a float, a symbol other than ``symbols`` (SymEngine keeps names, not
+    assumptions), or a function outside :data:`_SMOOTH`."""
+    se = _symengine()
+    if se is None or len({z.name for z in symbols}) != len(symbols):
+        return None
+    allowed = set(symbols)
+    if any(not e.free_symbols <= allowed or not _smooth(e) for e in exprs):
+        return None
+    try:
+        return se, [se.sympify(e) for e in exprs], [se.Symbol(z.name) for z in symbols]
+    except (TypeError, ValueError, NotImplementedError, RuntimeError, AttributeError):
+        return None
+
+
+def _back(items, symbols: Sequence[sp.Symbol]) -> list[sp.Expr]:
+    """SymEngine results as SymPy expressions in the caller's own symbols."""
+    restore = {sp.Symbol(z.name): z for z in symbols}
+    return [sp.sympify(x).xreplace(restore) for x in items]
+
+
+def _pairs(d: int) -> list[tuple[int, int]]:
+    return [(j, k) for j in range(d) for k in range(j, d)]
+
+
+def jacobian_rows(exprs: Sequence[sp.Expr], symbols: Sequence[sp.Symbol]
+                  ) -> list[list[sp.Expr]]:
+    """``rows[k][e] = d exprs[e] / d symbols[k]`` (gradients by variable), exactly."""
+    return _derivatives(exprs, symbols, second=False)[0]
+
+
+def gradients_and_hessians(exprs: Sequence[sp.Expr], symbols: Sequence[sp.Symbol]
+                           ) -> tuple[list[list[sp.Expr]], list[list[sp.Expr]]]:
+    """``grads[k][e]`` as :func:`jacobian_rows`, and ``hess[p][e]``, the second derivative
+    of ``exprs[e]`` by ``symbols[j]`` and ``symbols[k]`` for the p-th pair ``j <= k`` in
+    row-major order ((0, 0), (0, 1), ..., (1, 1), ...)."""
+    return _derivatives(exprs, symbols, second=True)
+
+
+def _derivatives(exprs, symbols, second: bool):
+    exprs, symbols = [sp.sympify(e) for e in exprs], list(symbols)
+    pairs = _pairs(len(symbols))
+    converted = _convert(exprs, symbols)
+    if converted is not None:
+        se, E, Z = converted
+        try:
+            G = [[se.diff(e, z) for e in E] for z in Z]
+            H = [[se.diff(g, Z[k]) for g in G[j]] for j, k in pairs] if second else []
+            return ([_back(row, symbols) for row in G],
+                    [_back(row, symbols) for row in H])
+        except (TypeError, ValueError, NotImplementedError, RuntimeError, AttributeError):
+            pass
+    grads = [[sp.diff(e, z) for e in exprs] for z in symbols]
+    hess = [[sp.diff(g, symbols[k]) for g in grads[j]] for j, k in pairs] if second else []
+    return grads, hess
