@@ -191,7 +191,10 @@ def _flat(exprs) -> tuple[list[sp.Expr], tuple[int, ...] | None]:
 
 
 def _lambdify(symbols: Sequence[sp.Symbol], exprs: list[sp.Expr], namespace: dict) -> Callable:
-    printer = _ExactConstantPrinter({"fully_qualified_modules": False, "inline": True})
+    # order "none": terms in SymPy's stored order, not sorted for display (2-3x faster to
+    # print; any order of the sum is as exact in arb and as rigorous in intervals)
+    printer = _ExactConstantPrinter({"fully_qualified_modules": False, "inline": True,
+                                     "order": "none"})
     return sp.lambdify(list(symbols), exprs, modules=[namespace], printer=printer, cse=True)
 
 

@@ -291,8 +291,9 @@ class BatchedBound:
         # indexing the pairs j <= k.
         self._nz_entries = [e for e in range(m) if entries[e] != 0]
         values = [entries[e] for e in self._nz_entries]
-        self._values = to_intervals(syms, values, proved=True)
-        if self._taylor:
+        if not self._taylor:  # (the Taylor forms evaluate the entries themselves)
+            self._values = to_intervals(syms, values, proved=True)
+        else:
             self._nz_grad = [(k, e) for k in range(d) for e in range(m) if grads[k][e] != 0]
             self._nz_hess = [(p, e) for p in range(len(self._pairs)) for e in range(m)
                              if hess[p][e] != 0]
