@@ -195,7 +195,14 @@ def _lambdify(symbols: Sequence[sp.Symbol], exprs: list[sp.Expr], namespace: dic
     # print; any order of the sum is as exact in arb and as rigorous in intervals)
     printer = _ExactConstantPrinter({"fully_qualified_modules": False, "inline": True,
                                      "order": "none"})
-    return sp.lambdify(list(symbols), exprs, modules=[namespace], printer=printer, cse=True)
+    # docstring_limit 0: no str() of the whole expression for a docstring nobody reads
+    return sp.lambdify(list(symbols), exprs, modules=[namespace], printer=printer, cse=_cse,
+                       docstring_limit=0)
+
+
+def _cse(exprs):
+    """Common subexpressions, unsorted (sorting them only orders the generated lines)."""
+    return sp.cse(exprs, order="none")
 
 
 def to_numpy(symbols: Sequence[sp.Symbol], exprs, dtype=float) -> Callable[..., np.ndarray]:
