@@ -153,6 +153,10 @@ class Interval:
 
     def __mul__(self, o):
         o = _iv(o)
+        if _is_number(o):
+            return self._scaled(float(o.lo))  # a number (most constants of a formula)
+        if _is_number(self):
+            return o._scaled(float(self.lo))
         a, b, c, d = self.lo, self.hi, o.lo, o.hi
         with np.errstate(invalid="ignore"):
             p1, p2, p3, p4 = a * c, a * d, b * c, b * d
@@ -162,6 +166,14 @@ class Interval:
         return Interval(_dn(lo), _up(hi))
 
     __rmul__ = __mul__
+
+    def _scaled(self, c: float) -> Interval:
+        """[lo, hi] times the exact number c: the ends swap when c < 0 (inf * 0 stays NaN,
+        unknown)."""
+        with np.errstate(invalid="ignore"):
+            if c >= 0:
+                return Interval(_dn(self.lo * c), _up(self.hi * c))
+            return Interval(_dn(self.hi * c), _up(self.lo * c))
 
     def recip(self) -> Interval:
         """1/x; (−inf, inf) where the interval contains 0."""
@@ -333,6 +345,12 @@ class Interval:
 
     def __repr__(self) -> str:
         return f"Interval({self.lo!r}, {self.hi!r})"
+
+
+def _is_number(x: Interval) -> bool:
+    """Whether ``x`` is one finite float (a point interval of shape ())."""
+    return (x.lo.ndim == 0 and x.hi.ndim == 0 and bool(x.lo == x.hi)
+            and math.isfinite(float(x.lo)))
 
 
 def _iv(x) -> Interval:

@@ -50,6 +50,28 @@ def test_interval_products_enclose_every_member(lo, w, x, y):
         assert _contains(abs(iv), abs(member))
 
 
+@given(lo=finite, w=st.floats(0, 1e10), x=finite, y=st.floats(0, 1))
+def test_a_number_times_an_interval_array_encloses_every_product(lo, w, x, y):
+    """A point of shape () takes the two-product path; either side, any sign."""
+    with np.errstate(all="ignore"):
+        iv = Interval(np.array([lo, -lo]), np.array([lo + w, -lo + w]))
+        for k in range(2):
+            member = (Fraction(float(iv.lo[k])) + Fraction(y)
+                      * (Fraction(float(iv.hi[k])) - Fraction(float(iv.lo[k]))))
+            for prod in (Interval(x) * iv, iv * Interval(x)):
+                p = Interval(prod.lo[k], prod.hi[k])
+                if np.isfinite(p.lo) and np.isfinite(p.hi):
+                    assert _contains(p, member * Fraction(x))
+
+
+def test_an_infinite_end_times_zero_is_unknown():
+    """-inf · 0 is NaN (an interval with a NaN end is unknown); a finite one is [0, 0]
+    rounded outwards."""
+    p = Interval(np.array([-np.inf, 1.0]), np.array([1.0, 2.0])) * Interval(0.0)
+    assert np.isnan(p.lo[0])
+    assert -5e-324 <= p.lo[1] <= 0.0 <= p.hi[1] <= 5e-324
+
+
 def test_a_naive_float_bound_is_wrong_where_the_interval_is_right():
     # 0.1 + 0.2 rounds to 0.30000000000000004 > 3/10, 1 − 0.9 to 0.09999999999999998 < 1/10:
     # float arithmetic lands on one side of the exact value; the interval holds it.
