@@ -17,6 +17,7 @@ the examples' functions, exactly.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
 import sympy as sp
@@ -86,7 +87,15 @@ def gradients_and_hessians(exprs: Sequence[sp.Expr], symbols: Sequence[sp.Symbol
 
 
 def _derivatives(exprs, symbols, second: bool):
-    exprs, symbols = [sp.sympify(e) for e in exprs], list(symbols)
+    grads, hess = _cached(tuple(sp.sympify(e) for e in exprs), tuple(symbols), second)
+    return [list(row) for row in grads], [list(row) for row in hess]
+
+
+@functools.lru_cache(maxsize=256)
+def _cached(exprs: tuple, symbols: tuple, second: bool) -> tuple[tuple, tuple]:
+    """The derivatives, kept for the process: the same matrix is bounded again under another
+    shaping, workspace or design variant."""
+    exprs, symbols = list(exprs), list(symbols)
     pairs = _pairs(len(symbols))
     converted = _convert(exprs, symbols)
     if converted is not None:
@@ -94,10 +103,10 @@ def _derivatives(exprs, symbols, second: bool):
         try:
             G = [[se.diff(e, z) for e in E] for z in Z]
             H = [[se.diff(g, Z[k]) for g in G[j]] for j, k in pairs] if second else []
-            return ([_back(row, symbols) for row in G],
-                    [_back(row, symbols) for row in H])
+            return (tuple(tuple(_back(row, symbols)) for row in G),
+                    tuple(tuple(_back(row, symbols)) for row in H))
         except (TypeError, ValueError, NotImplementedError, RuntimeError, AttributeError):
             pass
     grads = [[sp.diff(e, z) for e in exprs] for z in symbols]
     hess = [[sp.diff(g, symbols[k]) for g in grads[j]] for j, k in pairs] if second else []
-    return grads, hess
+    return tuple(tuple(row) for row in grads), tuple(tuple(row) for row in hess)

@@ -19,6 +19,7 @@ never as the rounded double of a Python division).
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Sequence
 
 import casadi as ca
@@ -176,6 +177,8 @@ _INTERVAL_NS = {
     "atan": iv.atan,
     "Abs": abs,
 }
+_BACKENDS = {"numpy": _NUMPY_NS, "casadi": _CASADI_NS, "arb": _ARB_NS,
+             "intervals": _INTERVAL_NS}
 # The SymPy functions that :func:`to_intervals` can enclose.
 INTERVAL_FUNCTIONS = (sp.sin, sp.cos, sp.tan, sp.exp, sp.log, sp.tanh, sp.sinh, sp.cosh,
                       sp.atan, sp.Abs)
@@ -190,14 +193,23 @@ def _flat(exprs) -> tuple[list[sp.Expr], tuple[int, ...] | None]:
     return [sp.sympify(exprs)], None
 
 
-def _lambdify(symbols: Sequence[sp.Symbol], exprs: list[sp.Expr], namespace: dict) -> Callable:
+def _lambdify(symbols: Sequence[sp.Symbol], exprs: list[sp.Expr], backend: str) -> Callable:
+    """The compiled function of ``exprs`` in ``backend`` (a key of :data:`_BACKENDS`); the
+    same request again (a constant of the same matrix under another shaping, a design
+    variant that left a matrix as it was) is answered from a bounded cache of this
+    process."""
+    return _compiled(backend, tuple(symbols), tuple(exprs))
+
+
+@functools.lru_cache(maxsize=512)
+def _compiled(backend: str, symbols: tuple, exprs: tuple) -> Callable:
     # order "none": terms in SymPy's stored order, not sorted for display (2-3x faster to
     # print; any order of the sum is as exact in arb and as rigorous in intervals)
     printer = _ExactConstantPrinter({"fully_qualified_modules": False, "inline": True,
                                      "order": "none"})
     # docstring_limit 0: no str() of the whole expression for a docstring nobody reads
-    return sp.lambdify(list(symbols), exprs, modules=[namespace], printer=printer, cse=_cse,
-                       docstring_limit=0)
+    return sp.lambdify(list(symbols), list(exprs), modules=[_BACKENDS[backend]],
+                       printer=printer, cse=_cse, docstring_limit=0)
 
 
 def _cse(exprs):
@@ -213,7 +225,7 @@ def to_numpy(symbols: Sequence[sp.Symbol], exprs, dtype=float) -> Callable[..., 
     ``sqrt(-1)`` is ``1j`` rather than NaN (to say why a formula is not real).
     """
     flat, shape = _flat(exprs)
-    fn = _lambdify(symbols, flat, _NUMPY_NS)
+    fn = _lambdify(symbols, flat, "numpy")
 
     def evaluate(*args):
         args = [np.asarray(a, dtype=dtype) for a in args]
@@ -228,7 +240,7 @@ def to_numpy(symbols: Sequence[sp.Symbol], exprs, dtype=float) -> Callable[..., 
 def to_casadi(symbols: Sequence[sp.Symbol], exprs, args: Sequence) -> ca.SX | ca.MX:
     """Build the CasADi expression of ``exprs`` with ``symbols`` replaced by ``args``."""
     flat, shape = _flat(exprs)
-    fn = _lambdify(symbols, flat, _CASADI_NS)
+    fn = _lambdify(symbols, flat, "casadi")
     vals = fn(*args)
     vals = [v if isinstance(v, (ca.SX, ca.MX)) else ca.SX(float(v)) for v in vals]
     if shape is None:
@@ -254,7 +266,7 @@ def to_arb(symbols: Sequence[sp.Symbol], exprs) -> Callable[..., list]:
     list of balls in row-major order, each containing the exact value for every point of
     the argument balls."""
     flat, _ = _flat(exprs)
-    fn = _lambdify(symbols, flat, _ARB_NS)
+    fn = _lambdify(symbols, flat, "arb")
 
     def evaluate(*args):
         return [v if isinstance(v, arb) else arb(v) for v in fn(*args)]
@@ -304,7 +316,7 @@ def to_intervals(symbols: Sequence[sp.Symbol], exprs, *,
     """
     flat, _ = _flat(exprs)
     _check_interval_supported(flat, proved)
-    fn = _lambdify(symbols, flat, _INTERVAL_NS)
+    fn = _lambdify(symbols, flat, "intervals")
 
     def evaluate(*args):
         args = [a if isinstance(a, iv.Interval) else iv.Interval(a) for a in args]
