@@ -119,13 +119,11 @@ def certify(config: ConfigSource, *, design: bool = True, config_text: str | Non
                stability=False, config_text=config_text, progress=progress).certificate
 
 
-def report(result: RunResult, *, pdf: bool | None = None,
-           workers: int | None = 1) -> ReportFiles:
+def report(result: RunResult, *, pdf: bool | None = None) -> ReportFiles:
     """The report of ``result``: a :class:`~rnpid_verify.reports.ReportFiles` with the
     self-contained HTML, the PDF bytes (``pdf``: default ``report.pdf`` of the config; None
     with ``pdf_message`` when WeasyPrint cannot make it) and the figure files. It renders
-    what the run holds and leaves out what a stage that did not run would have added.
-    ``workers``: processes that draw the figures (None: this machine's cores)."""
+    what the run holds and leaves out what a stage that did not run would have added."""
     from .reports import ReportBundle, build_report  # matplotlib: loaded for a report only
 
     bundle = ReportBundle(config=result.config, config_text=result.config_text,
@@ -134,7 +132,7 @@ def report(result: RunResult, *, pdf: bool | None = None,
                           claims=result.claims, maps=result.maps, synthesis=result.synthesis,
                           tuning=result.tuning, audit=result.audit, timings=result.timings,
                           stability=result.stability)
-    return build_report(bundle, pdf=pdf, workers=workers)
+    return build_report(bundle, pdf=pdf)
 
 
 def _quiet(stage: str, fraction: float, message: str) -> None:

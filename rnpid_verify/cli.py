@@ -161,7 +161,7 @@ def _write_report(out_dir: Path, result, progress):
     from .api import report
 
     progress("report", 0.0, "figures, HTML and PDF")
-    files = report(result, workers=None)  # the figures drawn on every core
+    files = report(result)
     for name, data in files.figures.items():
         atomic_write(out_dir / layout.FIGURES / name, data)
     if result.config.report.html:

@@ -7,7 +7,6 @@ each of ``.figures``.
 
 from __future__ import annotations
 
-import pickle
 import re
 import time
 from collections.abc import Callable
@@ -85,101 +84,39 @@ class ReportFiles:
     timings: dict[str, float] = field(default_factory=dict)
 
 
-class _Entry(dict):
-    """A figure of the report (what the template reads), false once it could not be drawn:
-    the drawing happens after the page's context is assembled (:meth:`_Figures.draw`)."""
-
-    drawn = True
-
-    def __bool__(self) -> bool:
-        return self.drawn
-
-
-def _draw(fig, raster: bool) -> tuple[bytes | None, bytes | None, str | None]:
-    """(SVG, PNG or None, None), or (None, None, why) when the figure cannot be drawn."""
-    try:
-        svg = svg_bytes(fig)
-        png = png_bytes(fig, dpi=PDF_DPI) if raster else None
-    except Exception as exc:  # noqa: BLE001 - one bad figure must not stop the report
-        return None, None, f"{type(exc).__name__}: {exc}"
-    return svg, png, None
-
-
-def _draw_pickled(blob: bytes, raster: bool) -> tuple[bytes | None, bytes | None, str | None]:
-    """:func:`_draw` of a pickled figure, in a worker process (with the report's style)."""
-    with report_rc():
-        try:
-            fig = pickle.loads(blob)
-        except Exception as exc:  # noqa: BLE001 - drawn in the parent instead
-            return None, None, f"unpickling: {type(exc).__name__}: {exc}"
-        return _draw(fig, raster)
-
-
 class _Figures:
-    """Collects the figures as the report is assembled, then draws, numbers and encodes
-    them (:meth:`draw`), in worker processes when there are several cores to draw on.
+    """Numbers, encodes and collects the figures as the report is assembled.
 
     With ``raster`` each figure is also drawn as a PNG for the PDF: WeasyPrint draws an
     inline SVG node by node in Python (about 15 s for the report's ~30 000 nodes, most of
     them glyphs of the labels), a raster image at once; the HTML and the figure files keep
-    the vectors. Drawing is most of a report's time (each figure twice), and the figures
-    are independent: a pickled figure draws the same bytes in a worker as here."""
+    the vectors."""
 
-    def __init__(self, raster: bool = False, workers: int | None = 1) -> None:
+    def __init__(self, raster: bool = False) -> None:
         self.files: dict[str, bytes] = {}
         self.warnings: list[str] = []
         self.count = 0
         self.raster = raster
-        self.workers = workers  # None: this machine's cores
         self.pdf_uris: dict[str, str] = {}   # SVG data URI -> PNG data URI
-        self._queue: list[tuple[str, Any, _Entry]] = []
 
     def add(self, name: str, make: Callable[[], Any], caption: str, alt: str
-            ) -> _Entry | None:
+            ) -> dict[str, Any] | None:
         try:
             fig = make()
+            svg = svg_bytes(fig)
+            w, h = svg_size_px(svg)
+            png = png_bytes(fig, dpi=PDF_DPI) if self.raster else None
         except Exception as exc:  # noqa: BLE001 - one bad figure must not stop the report
             self.warnings.append(f"figure {name} could not be drawn: "
                                  f"{type(exc).__name__}: {exc}")
             return None
-        entry = _Entry(id=f"fig-{name}", caption=caption, alt=alt)
-        self._queue.append((name, fig, entry))
-        return entry
-
-    def draw(self) -> None:
-        """Draw every figure added (in ``workers`` processes when more than one, those that
-        pickle; any other, or any a worker could not draw, here), then number the drawn
-        ones in order and mark the others as not drawn."""
-        queue, self._queue = self._queue, []
-        results: list[tuple | None] = [None] * len(queue)
-        if (self.workers is None or self.workers > 1) and len(queue) > 1:
-            blobs = []
-            for k, (_, fig, _) in enumerate(queue):
-                try:
-                    blobs.append((k, pickle.dumps(fig)))
-                except Exception:  # noqa: BLE001 - drawn here instead
-                    continue
-            if len(blobs) > 1:
-                from ..scaleout import LocalExecutor
-
-                pool = LocalExecutor(self.workers)
-                with pool:
-                    drawn = pool.map(_draw_pickled, [(b, self.raster) for _, b in blobs])
-                for (k, _), out in zip(blobs, drawn):
-                    results[k] = out if out[2] is None else None
-        for k, (name, fig, entry) in enumerate(queue):
-            svg, png, error = results[k] or _draw(fig, self.raster)
-            if error is not None:
-                self.warnings.append(f"figure {name} could not be drawn: {error}")
-                entry.drawn = False
-                continue
-            self.count += 1
-            self.files[f"{name}.svg"] = svg
-            uri = data_uri(svg, "image/svg+xml")
-            if png is not None:
-                self.pdf_uris[uri] = data_uri(png, "image/png")
-            w, h = svg_size_px(svg)
-            entry.update(number=self.count, uri=uri, width=w, height=h)
+        self.count += 1
+        self.files[f"{name}.svg"] = svg
+        uri = data_uri(svg, "image/svg+xml")
+        if png is not None:
+            self.pdf_uris[uri] = data_uri(png, "image/png")
+        return {"id": f"fig-{name}", "number": self.count, "uri": uri,
+                "caption": caption, "alt": alt, "width": w, "height": h}
 
     def for_pdf(self, html: str) -> str:
         """``html`` with each figure's SVG replaced by its PNG (same size on the page)."""
@@ -357,19 +294,17 @@ def _basin_figure(bundle, ws, figs: _Figures) -> dict[str, Any] | None:
                     "basin map of the closed loop over the workspace")
 
 
-def build_report(bundle: ReportBundle, *, pdf: bool | None = None,
-                 workers: int | None = 1) -> ReportFiles:
+def build_report(bundle: ReportBundle, *, pdf: bool | None = None) -> ReportFiles:
     """Render the report of ``bundle``.
 
-    ``pdf``: make the PDF (default: ``bundle.config.report.pdf``). ``workers``: processes
-    that draw the figures (1: all in this one; None: this machine's cores). Returns the
-    HTML text, the PDF bytes (or None with a message) and the figure files.
+    ``pdf``: make the PDF (default: ``bundle.config.report.pdf``). Returns the HTML text, the
+    PDF bytes (or None with a message) and the figure files.
     """
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     config, cert = bundle.config, bundle.certificate
     want_pdf = config.report.pdf if pdf is None else pdf
-    figs = _Figures(raster=want_pdf, workers=workers)
+    figs = _Figures(raster=want_pdf)
     with report_rc():
         ws = workspace_data(bundle)
         ws_fig = figs.add(
@@ -384,7 +319,6 @@ def build_report(bundle: ReportBundle, *, pdf: bool | None = None,
         paths_fig = _paths_figure(bundle, ws, figs)
         maps = _maps_context(bundle, figs)
         basin_fig = _basin_figure(bundle, ws, figs)
-        figs.draw()
     timings["figures"] = time.perf_counter() - t0
 
     title = config.report.title or f"rnpid-verify report: {config.name}"

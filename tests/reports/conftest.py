@@ -70,9 +70,8 @@ def paper_bundle(paper_run, paper_text) -> ReportBundle:
 
 @pytest.fixture(scope="session")
 def paper_report(paper_bundle):
-    """The one full rendering (HTML + PDF) of the paper example, its figures drawn in two
-    worker processes as the CLI draws them."""
-    return build_report(paper_bundle, pdf=True, workers=2)
+    """The one full rendering (HTML + PDF) of the paper example."""
+    return build_report(paper_bundle, pdf=True)
 
 
 @pytest.fixture(scope="session")

@@ -3,13 +3,10 @@ legends, never go through pyplot, and keep what matters when they thin a series.
 
 from __future__ import annotations
 
-import re
-
 import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from rnpid_verify.reports import build_report
 from rnpid_verify.reports.figure_style import report_rc, svg_bytes, svg_size_px
 from rnpid_verify.reports.map_figures import map_figures
 from rnpid_verify.reports.simulation_figures import (
@@ -100,49 +97,3 @@ def test_workspace_figure_any_dimension(n):
     assert len(fig.axes) == {1: 1, 2: 1, 3: 3}[n]
     assert all(x.endswith("[rad]") for x, _ in _labels(fig))
     assert _no_pyplot_figures()
-
-
-def test_figures_drawn_in_workers_are_the_figures_drawn_here(paper_bundle, paper_report):
-    """The paper report's figures were drawn in two worker processes (pickled figures); drawn
-    in this process they are byte for byte the same, in the same order and numbering."""
-    here = build_report(paper_bundle, pdf=False, workers=1)
-    assert list(here.figures) == list(paper_report.figures)
-    assert here.figures == paper_report.figures
-    numbers = re.findall(r"Figure R(\d+)\.", here.html)
-    assert numbers == re.findall(r"Figure R(\d+)\.", paper_report.html)
-    assert sorted(map(int, numbers)) == list(range(1, len(here.figures) + 1))
-
-
-def test_a_figure_that_cannot_travel_or_be_drawn(monkeypatch):
-    """One figure does not pickle (drawn here instead), one fails to draw (no number, not on
-    the page, a warning); the others keep consecutive numbers."""
-    import threading
-
-    from rnpid_verify.reports.build import _Figures
-    from rnpid_verify.reports.figure_style import new_figure, report_rc
-
-    def plain(label):
-        fig = new_figure(2, 1.5)
-        fig.subplots().plot([0, 1], [1, 0], label=label)
-        return fig
-
-    def unpicklable():
-        fig = plain("lock")
-        fig.lock = threading.Lock()
-        return fig
-
-    def broken():
-        fig = plain("broken")
-        fig.axes[0].set_title(r"$\frac{$")  # mathtext that cannot be parsed at draw time
-        return fig
-
-    with report_rc():
-        figs = _Figures(workers=2)
-        entries = [figs.add(name, make, name, name) for name, make in
-                   (("a", lambda: plain("a")), ("lock", unpicklable), ("broken", broken),
-                    ("b", lambda: plain("b")))]
-        figs.draw()
-    assert [bool(e) for e in entries] == [True, True, False, True]
-    assert [e.get("number") for e in entries] == [1, 2, None, 3]
-    assert list(figs.files) == ["a.svg", "lock.svg", "b.svg"]
-    assert any("broken" in w for w in figs.warnings)
