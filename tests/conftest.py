@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import signal
 import tomllib
 from pathlib import Path
 
@@ -66,3 +67,15 @@ def certified_context(certified_config):
     from rnpid_verify.design import MapContext
 
     return MapContext.build(certified_config)
+
+
+@pytest.fixture(autouse=True)
+def _sigint_left_as_found():
+    """No test may leave this process ignoring Ctrl-C: every subprocess a later test starts
+    would inherit SIGINT ignored, and the tests of Ctrl-C would fail far from the cause."""
+    before = signal.getsignal(signal.SIGINT)
+    yield
+    after = signal.getsignal(signal.SIGINT)
+    if after is not before:
+        signal.signal(signal.SIGINT, before)
+        pytest.fail(f"the test left SIGINT handled by {after!r} (was {before!r})")
