@@ -1,9 +1,10 @@
-"""Time the full certificate of each paper case: per constant, the time and the final
-relative gap; then Assumption 1 and the conditions. Run: python benchmarks/bench_certificate.py
+"""Time the full certificate of each example given (default: the paper cases): per constant,
+the time, the final relative gap and the boxes bounded; then Assumption 1 and the
+conditions. Run: python benchmarks/bench_certificate.py [example.toml ...]
 
 The baseline of the same run is the model derivation (SymPy), which every certificate pays
-once; the goal is a full certificate in under 5 s once the model is derived, with every gap
-at most 1e-3.
+once; the goal (issue 13) is a two-link certificate in about a second once the model is
+derived, and the three-link example's in 30 s, with every gap at most 1e-3.
 """
 
 from __future__ import annotations
