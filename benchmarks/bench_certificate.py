@@ -3,7 +3,7 @@ the time, the final relative gap and the boxes bounded; then Assumption 1 and th
 conditions. Run: python benchmarks/bench_certificate.py [example.toml ...]
 
 The baseline of the same run is the model derivation (SymPy), which every certificate pays
-once; the goal (issue 13) is a two-link certificate in about a second once the model is
+once; the goal is a two-link certificate in about a second once the model is
 derived, and the three-link example's in 30 s, with every gap at most 1e-3.
 """
 
