@@ -9,10 +9,11 @@ same expressions exactly about a hundred times faster. The results are converted
 SymPy, with the caller's symbols (and their assumptions) restored, so that every back end
 of :mod:`.codegen` prints them as before.
 
-An expression with a floating-point number or a function that SymEngine does not convert
-is differentiated by SymPy instead: a float would come back as a 53-bit double whatever its
-precision was, and an unknown function must not be guessed. The tests compare both ways on
-the examples' functions, exactly.
+An expression with a floating-point number, a symbol other than the variables, or a function
+outside the smooth elementary ones is differentiated by SymPy instead: a float would come
+back as a 53-bit double whatever its precision was, SymEngine keeps a symbol's name but not
+its assumptions, and it differentiates some non-smooth functions differently (Heaviside′ =
+0). The tests compare both ways on the examples' functions.
 """
 
 from __future__ import annotations

@@ -335,21 +335,18 @@ class BatchedBound:
         """The offsets ``vertex - c`` of every vertex of every box, each an Interval of shape
         (V, N): the 2^d corners of a box, or the vertices of its polytope (``polytopes[i]``,
         shape (V_i, d, 2): enclosures of the exact vertices), repeated to a common V."""
+        if self._choices is None:  # too many corners: the caller takes the Weyl bound
+            return None
         d, N = self._d, d_lo[0].lo.shape[0]
         poly = [] if polytopes is None else [(i, P) for i, P in enumerate(polytopes)
                                               if P is not None]
-        if self._choices is None and poly:
-            return None
-        V = max([2**d if self._choices is not None else 0] + [P.shape[0] for _, P in poly])
+        V = max([2**d] + [P.shape[0] for _, P in poly])
         lo = np.empty((V, N, d))
         hi = np.empty((V, N, d))
-        if self._choices is not None:
-            ch = self._choices
-            reps = -(-V // ch.shape[0])
-            ch = np.tile(ch, (reps, 1))[:V, None, :]                # (V, 1, d)
-            for k in range(d):
-                lo[:, :, k] = np.where(ch[:, :, k], d_hi[k].lo, d_lo[k].lo)
-                hi[:, :, k] = np.where(ch[:, :, k], d_hi[k].hi, d_lo[k].hi)
+        ch = np.tile(self._choices, (-(-V // 2**d), 1))[:V, None, :]   # (V, 1, d)
+        for k in range(d):
+            lo[:, :, k] = np.where(ch[:, :, k], d_hi[k].lo, d_lo[k].lo)
+            hi[:, :, k] = np.where(ch[:, :, k], d_hi[k].hi, d_lo[k].hi)
         for i, P in poly:
             rows = np.resize(np.arange(P.shape[0]), V)              # repeat to V vertices
             for k in range(d):

@@ -652,3 +652,18 @@ def test_a_failing_batch_bound_bounds_nothing():
         res = maximize(fn.lambda_max_bound, fn.lambda_max_values, region, batch_bound=bad,
                        box_budget=50)
         assert res.upper is None and not res.converged
+
+
+def test_more_variables_than_vertices_take_the_first_order_bound():
+    """Nine variables (2^9 corners, beyond the vertex limit): the linear part is bounded by
+    Weyl's inequality, and the bound still dominates a sample of each box."""
+    zs = sp.symbols("z0:9", real=True)
+    fn = SymmetricMatrixFunction(sp.Matrix([[sum(sp.sin(z) for z in zs)]]), zs)
+    rng = np.random.default_rng(5)
+    c = rng.uniform(-1, 1, (20, 9))
+    L, U = c - 0.05, c + 0.05
+    ub = fn.batched.lambda_max_upper(L, U)
+    Z = L[:, None, :] + (U - L)[:, None, :] * rng.random((20, 200, 9))
+    sampled = np.sin(Z).sum(axis=2).max(axis=1)
+    assert np.all(np.isfinite(ub)) and np.all(ub >= sampled)
+    assert np.all(ub <= sampled + 0.5)
