@@ -17,7 +17,22 @@ points of Ω itself, so nothing but the upper bound rests on the reduction.
 The proof of invariance is exact: each entry is rewritten with z → z + s·v, and SymPy's
 automatic canonicalisation (which cancels s − s in every argument, e.g. cos(q₁ + s − q₂ − s)
 → cos(q₁ − q₂)) must leave no s. An entry written so that s only cancels after
-simplification (cos q₁ cos q₂ + sin q₁ sin q₂) is not recognised; then nothing is reduced.
+simplification (cos q₁ cos q₂ + sin q₁ sin q₂) is not recognised by that test.
+
+The search needs less than a constant matrix: only λ_max and λ_min matter, so it is enough
+that the *spectrum* of S is constant along v. In absolute joint angles Ĵ(q + s·(1, 1)) =
+R(s)Ĵ(q) with R(s) a rotation, so Ĵ⁻ᵀAĴ⁻¹ (A constant along v) becomes R(s)Ĵ⁻ᵀAĴ⁻¹R(s)ᵀ:
+the matrix moves, its eigenvalues do not. :func:`spectrally_invariant_direction` proves
+that the coefficients of the characteristic polynomial (the sums e_k of the principal
+k × k minors) do not change along v, by exact algebra: each e_k, with its sines and cosines
+expanded into those of single angles, is a rational function N/D of the sines S_x and
+cosines C_x; its derivative along v is Σ_x v_x (C_x ∂/∂S_x − S_x ∂/∂C_x), and the numerator
+D·∂_vN − N·∂_vD must reduce to the zero polynomial modulo the relations S_x² + C_x² − 1
+(a Gröbner basis: their leading terms S_x² are coprime). Then along the line z + s·v, e_k
+is a rational function of (cos s, sin s) whose derivative vanishes, hence one constant
+wherever it is defined: S(z) and S̃(L(z)) have the same characteristic polynomial and the
+same eigenvalues. Anything else in the entries (other functions of q, floats, fractional
+multiples of an angle) leaves the direction unproved.
 """
 
 from __future__ import annotations
@@ -31,7 +46,8 @@ from flint import fmpq
 
 from .boxes import Box, Region, _frac_down, _frac_up
 
-__all__ = ["invariant_direction", "Reduction", "reduction_of"]
+__all__ = ["invariant_direction", "spectrally_invariant_direction", "Reduction",
+           "reduction_of"]
 
 _S = sp.Symbol("_s_invariance")
 
@@ -66,14 +82,95 @@ def invariant_direction(S: sp.Matrix, symbols) -> tuple[int, ...] | None:
     return None
 
 
+def _characteristic_coefficients(S: sp.Matrix) -> list[sp.Expr]:
+    """e_1, ..., e_n of S: the sums of its principal k × k minors (det(λI − S) =
+    Σ_k (−1)^k e_k λ^(n−k)), which fix the spectrum."""
+    n = S.rows
+    return [sp.Add(*[S.extract(list(c), list(c)).det(method="berkowitz")
+                     for c in itertools.combinations(range(n), k)])
+            for k in range(1, n + 1)]
+
+
+class _TrigFractions:
+    """Expressions in sin and cos of the symbols as fractions of polynomials over ℚ in the
+    sines S_x and cosines C_x (numbers sin c, cos c get their own pair), with the relations
+    S_x² + C_x² − 1; ``None`` from :meth:`convert` when an expression is not of that kind."""
+
+    def __init__(self, symbols: tuple[sp.Symbol, ...]):
+        self.symbols = symbols
+        self.pairs = {z: (sp.Dummy(f"S_{z}"), sp.Dummy(f"C_{z}")) for z in symbols}
+
+    def convert(self, exprs: list[sp.Expr]):
+        from sympy.polys.fields import field
+        from sympy.polys.orderings import lex
+
+        exprs = [sp.expand_trig(sp.sympify(e)) for e in exprs]
+        if any(e.has(sp.Float) for e in exprs):
+            return None
+        rep = {}
+        pairs = dict(self.pairs)
+        for e in exprs:
+            for f in e.atoms(sp.sin, sp.cos):
+                a = f.args[0]
+                if a.free_symbols:
+                    if a not in self.pairs:   # sin(q/2), sin(q₁q₂): not an angle sum
+                        return None
+                elif a not in pairs:
+                    pairs[a] = (sp.Dummy("S_c"), sp.Dummy("C_c"))
+        for a, (S_a, C_a) in pairs.items():
+            rep[sp.sin(a)] = S_a
+            rep[sp.cos(a)] = C_a
+        exprs = [e.xreplace(rep) for e in exprs]
+        gens = [*self.symbols] + [g for pair in pairs.values() for g in pair]
+        try:
+            K, *_ = field(gens, sp.QQ, lex)
+            values = [K.from_expr(e) for e in exprs]
+        except (sp.polys.polyerrors.PolynomialError, ValueError, TypeError):
+            return None      # another function or an irrational number in an entry
+        self.field = K
+        self.relations = [K.from_expr(S_a**2 + C_a**2 - 1).numer for S_a, C_a in pairs.values()]
+        self.moving = [(K.from_expr(z).numer, K.from_expr(S_z).numer, K.from_expr(C_z).numer)
+                       for z, (S_z, C_z) in self.pairs.items()]
+        return values
+
+    def constant_along(self, value, v: tuple[int, ...]) -> bool:
+        """Whether the derivative of ``value`` along v reduces to zero on the torus."""
+        N, D = value.numer, value.denom
+        dN = dD = N.ring.zero
+        for vz, (z, s, c) in zip(v, self.moving):
+            if vz:   # d/dz of z, sin z, cos z: 1, cos z, −sin z
+                dN += vz * (N.diff(z) + c * N.diff(s) - s * N.diff(c))
+                dD += vz * (D.diff(z) + c * D.diff(s) - s * D.diff(c))
+        return (D * dN - N * dD).rem(self.relations) == 0
+
+
+def spectrally_invariant_direction(S: sp.Matrix, symbols) -> tuple[int, ...] | None:
+    """An integer direction v along which the spectrum of S is proved constant (see the
+    module docstring), or None. The candidates are those of :func:`invariant_direction`."""
+    symbols = tuple(symbols)
+    S = sp.Matrix(S)
+    if len(symbols) < 2 or not S.free_symbols:
+        return None
+    algebra = _TrigFractions(symbols)
+    coefficients = algebra.convert(_characteristic_coefficients(S))
+    if coefficients is None:
+        return None
+    for v in _candidates(len(symbols)):
+        if all(algebra.constant_along(c, v) for c in coefficients):
+            return v
+    return None
+
+
 @dataclass(frozen=True)
 class Reduction:
-    """S(z) = S̃(y): the coordinate ``k`` (with v_k ≠ 0) is moved to 0 along v, so
-    y_j = z_j − (v_j / v_k) z_k for j ≠ k, and S̃ is S with z_k = 0."""
+    """S(z) ~ S̃(y): the coordinate ``k`` (with v_k ≠ 0) is moved to 0 along v, so
+    y_j = z_j − (v_j / v_k) z_k for j ≠ k, and S̃ is S with z_k = 0. ``spectral``: S̃(L(z))
+    has the eigenvalues of S(z) (and need not equal it)."""
 
     direction: tuple[int, ...]
     k: int
     symbols: tuple[sp.Symbol, ...]
+    spectral: bool = False
 
     @property
     def kept(self) -> tuple[sp.Symbol, ...]:
@@ -104,9 +201,12 @@ class Reduction:
 
 
 def reduction_of(S: sp.Matrix, symbols) -> Reduction | None:
-    """The :class:`Reduction` of S along its first proved invariant direction, or None."""
-    v = invariant_direction(S, symbols)
+    """The :class:`Reduction` of S along its first proved invariant direction (the matrix
+    itself, else its spectrum), or None."""
+    v, spectral = invariant_direction(S, symbols), False
+    if v is None:
+        v, spectral = spectrally_invariant_direction(S, symbols), True
     if v is None:
         return None
     k = max(j for j, vj in enumerate(v) if vj)   # eliminate the last moving coordinate
-    return Reduction(v, k, tuple(symbols))
+    return Reduction(v, k, tuple(symbols), spectral)

@@ -12,7 +12,11 @@ import sympy as sp
 from rnpid_verify.verify import branch_and_bound as bb
 from rnpid_verify.verify.boxes import Box, Region
 from rnpid_verify.verify.enclosure import SymmetricMatrixFunction
-from rnpid_verify.verify.invariance import invariant_direction, reduction_of
+from rnpid_verify.verify.invariance import (
+    invariant_direction,
+    reduction_of,
+    spectrally_invariant_direction,
+)
 
 q1, q2, q3 = sp.symbols("q1 q2 q3")
 
@@ -104,3 +108,82 @@ def test_an_inf_search_is_capped_from_below_too():
                                  lambda: 1 / 0, lambda: float("x")])
 def test_a_cap_that_fails_caps_nothing(cap):
     assert bb._safe_cap(cap) == math.inf
+
+
+# --- spectral invariance --------------------------------------------------------------------
+def _rotation(a):
+    return sp.Matrix([[sp.cos(a), -sp.sin(a)], [sp.sin(a), sp.cos(a)]])
+
+
+def _rotated_valley() -> sp.Matrix:
+    """R(q₁)A(q₁ − q₂)R(q₁)ᵀ: the matrix turns with q₁ + q₂, its eigenvalues are those of A."""
+    u = q1 - q2
+    A = sp.Matrix([[2 + sp.cos(u), sp.sin(u) / 4], [sp.sin(u) / 4, 1 - u ** 2 / 8]])
+    return (_rotation(q1) * A * _rotation(q1).T).applyfunc(sp.expand)
+
+
+def _absolute_angle_jacobian() -> sp.Matrix:
+    l1, l2 = sp.Rational(1, 2), sp.Rational(3, 10)
+    return sp.Matrix([[-l1 * sp.sin(q1), -l2 * sp.sin(q2)], [l1 * sp.cos(q1), l2 * sp.cos(q2)]])
+
+
+@pytest.mark.parametrize("make", [
+    _rotated_valley,
+    # the paper's kind of quantity: Ĵ⁻ᵀMĴ⁻¹ of an arm in absolute angles (M(q₁ − q₂))
+    lambda: (lambda Ji: Ji.T * sp.Matrix([[3, sp.cos(q1 - q2)], [sp.cos(q1 - q2), 1]]) * Ji)(
+        _absolute_angle_jacobian().inv()),
+    # a norm embedding [[0, A], [Aᵀ, 0]] of Ĵ⁻¹ (4 × 4)
+    lambda: (lambda Ji: sp.Matrix(sp.BlockMatrix([[sp.zeros(2), Ji], [Ji.T, sp.zeros(2)]])))(
+        _absolute_angle_jacobian().inv()),
+])
+def test_a_rotating_matrix_has_its_spectrum_proved_constant(make):
+    S = make()
+    assert invariant_direction(S, (q1, q2)) is None      # the matrix itself moves
+    assert spectrally_invariant_direction(S, (q1, q2)) == (1, 1)
+    red = reduction_of(S, (q1, q2))
+    assert red.spectral and red.direction == (1, 1)
+    f = sp.lambdify((q1, q2), S)
+    g = sp.lambdify(red.kept, red.reduce(S))
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        z = rng.uniform([0.2, -1.0], [1.5, 1.0])
+        moved = f(*(z + rng.uniform(-3, 3) * np.array([1.0, 1.0])))
+        assert not np.allclose(moved, f(*z))
+        for A in (moved, g(z[0] - z[1])):
+            assert np.allclose(np.linalg.eigvalsh(np.array(A, float)),
+                               np.linalg.eigvalsh(np.array(f(*z), float)), rtol=1e-10)
+
+
+@pytest.mark.parametrize("S", [
+    sp.Matrix([[sp.cos(q1), 0], [0, sp.sin(q2)]]),                      # no direction at all
+    _rotated_valley() + sp.Matrix([[sp.Rational(1, 10**9) * sp.cos(q1), 0], [0, 0]]),  # almost
+    sp.Matrix([[sp.cos(q1 / 2 - q2 / 2), 0], [0, sp.sin(q1) ** 2 + sp.cos(q1) ** 2]]) * q1,
+    _rotated_valley().subs(sp.Rational(1, 4), sp.Float(0.25)),         # a float: not exact
+    sp.Matrix([[sp.exp(q1 - q2)]]) * _rotated_valley()[0, 0],           # another function
+])
+def test_no_spectral_direction_is_claimed_without_proof(S):
+    assert spectrally_invariant_direction(S, (q1, q2)) is None
+
+
+def test_plain_angles_count_in_the_derivative():
+    """An angle outside the trigonometry moves with it: the valley's 1 − u²/8 with u = q₁ − q₂
+    keeps (1, 1); with q₁ in place of u the spectrum moves along every direction."""
+    assert spectrally_invariant_direction(_rotated_valley(), (q1, q2)) == (1, 1)
+    u = q1 - q2
+    A = sp.Matrix([[2 + sp.cos(u), sp.sin(u) / 4], [sp.sin(u) / 4, 1 - q1 ** 2 / 8]])
+    S = (_rotation(q1) * A * _rotation(q1).T).applyfunc(sp.expand)
+    assert spectrally_invariant_direction(S, (q1, q2)) is None
+
+
+def test_the_spectral_cap_makes_a_rotating_valley_a_short_search(monkeypatch):
+    region = _slanted_region()
+    fn = SymmetricMatrixFunction(_rotated_valley(), (q1, q2))
+    Z = np.random.default_rng(4).uniform(region.box.lower, region.box.upper, (200000, 2))
+    dense = float(np.max(fn.lambda_max_values(Z[region.feasible_mask(Z)])))
+    capped = bb.sup_lambda_max(fn, region, rel_tol=1e-6, box_budget=3000)
+    monkeypatch.setattr(bb, "CAP_AFTER_BOXES", 10**9)
+    plain = bb.sup_lambda_max(fn, region, rel_tol=1e-6, box_budget=3000)
+    for res in (capped, plain):
+        assert res.upper >= dense
+    assert capped.converged and not plain.converged, (capped.message, plain.message)
+    assert capped.upper <= plain.upper
