@@ -236,20 +236,21 @@ class _Problem:
         cons = [t_p * I - Kp >> 0, t_v * I - Kv >> 0, t_p <= caps[0], t_v <= caps[1]]
         if structure == "full":
             cons += [Kp >> 0, Kv >> 0]
+        x, gains = _coordinates(structure, vars_, n)
+        JiT = np.swapaxes(d.Jinv, 1, 2)
         if lambda_bar == "norm":
             cons.append(t_l == d.s_inv2 * t_v)
         elif lambda_bar == "sampled":
-            for Ji in d.Jinv:
-                S = cp.Variable((n, n), symmetric=True)
-                cons += [S == Ji.T @ Kv @ Ji, t_l / (1 + margin) * I - S >> 0]
+            # t_λ/(1 + margin)·I ⪰ Ĵ⁻ᵀK_vĴ⁻¹ at every sample
+            F0, F = _affine_samples(lambda Kp_, Kv_: -(JiT @ Kv_ @ d.Jinv), gains, x.size)
+            cons += _lmis_at_samples(F0, F, x, 0.0, t_l / (1 + margin))
         else:
             raise ConfigError(f"lambda_bar must be 'norm' or 'sampled', got {lambda_bar!r}",
                               "synthesis")
         # (33) at every sample
-        for Ji, Bi in zip(d.Jinv, d.B):
-            Q = cp.Variable((n, n), symmetric=True)
-            cons += [Q == t1.q33(Kp, Ji.T @ Kv @ Ji, T, Bi, mu, al, d.kv_factor),
-                     Q >> m33 * I]
+        F0, F = _affine_samples(lambda Kp_, Kv_: t1.q33(Kp_, JiT @ Kv_ @ d.Jinv, T, d.B, mu,
+                                                        al, d.kv_factor), gains, x.size)
+        cons += _lmis_at_samples(F0, F, x, m33)
         # (34): R of (42) with c̄ = p(t_p + α t_λ + μ̄), η = η0 + slope·p
         c_bar = t1.coupling_42(self.p, t_p, al, t_l, mu)
         eta = d.eta0 + d.eta_slope * self.p
@@ -295,6 +296,70 @@ class _Problem:
             if st in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
                 return SynthesisStatus.INFEASIBLE, name, st, None, None, None
         return SynthesisStatus.SOLVER_FAILED, last_solver, str(last_status), None, None, None
+
+
+def _coordinates(structure: str, variables, n: int):
+    """The gains' free coordinates x as one cvxpy vector (the entries of ``variables``: k_p
+    and k_v, or the upper triangles of K_p and K_v), and ``gains(x)`` (NumPy) giving
+    (K_p, K_v) at a coordinate vector, as the problem builds them from the variables."""
+    import cvxpy as cp
+
+    a, b = variables
+    if structure in ("scalar", "diagonal"):
+        k = 1 if structure == "scalar" else n
+        x = cp.hstack([cp.reshape(a, (k,), order="C"), cp.reshape(b, (k,), order="C")])
+
+        def gains(v):
+            v = np.asarray(v, float)
+            return np.eye(n) * v[:k], np.eye(n) * v[k:]   # (n,) or (1,) broadcasts
+        return x, gains
+    upper = [(i, j) for i in range(n) for j in range(i, n)]
+    x = cp.hstack([K[i, j] for K in (a, b) for i, j in upper])
+
+    def gains(v):
+        v = np.asarray(v, float)
+        out = []
+        for part in (v[:len(upper)], v[len(upper):]):
+            K = np.zeros((n, n))
+            for (i, j), value in zip(upper, part):
+                K[i, j] = K[j, i] = value
+            out.append(K)
+        return tuple(out)
+    return x, gains
+
+
+def _affine_samples(matrices, gains, m: int) -> tuple[np.ndarray, np.ndarray]:
+    """``matrices(K_p, K_v)`` (a batch (N, n, n), affine in the gains) as F₀ + Σ_k x_k F_k:
+    F₀ (N, n, n) at x = 0 and F (N, n, n, m), read off at the unit coordinate vectors."""
+    F0 = np.asarray(matrices(*gains(np.zeros(m))), float)
+    F = np.stack([np.asarray(matrices(*gains(np.eye(m)[k])), float) - F0 for k in range(m)],
+                 axis=-1)
+    return (F0 + np.swapaxes(F0, 1, 2)) / 2, (F + np.swapaxes(F, 1, 2)) / 2
+
+
+def _lmis_at_samples(F0: np.ndarray, F: np.ndarray, x, level, t=None) -> list:
+    """F₀ᵢ + Fᵢx + t·I ⪰ level·I at every sample i (t a scalar expression or None). For
+    2 × 2 matrices the cone is one vectorised second-order cone, [[a, b], [b, c]] ⪰ 0 ⇔
+    a + c ≥ ‖(a − c, 2b)‖ (one constraint for all samples instead of one LMI each, which
+    cvxpy compiles far faster); larger ones are an LMI per sample."""
+    import cvxpy as cp
+
+    N, n = F0.shape[0], F0.shape[1]
+    shift = -level if t is None else t - level
+
+    def entry(i, j):
+        return F[:, i, j, :] @ x + F0[:, i, j]
+    if n == 1:
+        return [entry(0, 0) + shift >= 0]
+    if n == 2:
+        a, b, c = entry(0, 0) + shift, entry(0, 1), entry(1, 1) + shift
+        return [cp.SOC(a + c, cp.vstack([a - c, 2 * b]), axis=0)]
+    cons = []
+    for k in range(N):
+        Q = cp.Variable((n, n), symmetric=True)
+        flat = F[k].reshape(n * n, -1) @ x + F0[k].reshape(-1)
+        cons += [cp.reshape(Q, (n * n,), order="C") == flat, Q + shift * np.eye(n) >> 0]
+    return cons
 
 
 def _supported(context) -> str | None:

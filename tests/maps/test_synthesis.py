@@ -119,3 +119,39 @@ def test_sdp_candidate_is_certified_by_the_rigorous_engine(certified_context, st
     assert s["verdict"] == "CERTIFIED" and len(s["conditions"]) == len(
         r.verification.conditions)
     assert math.isfinite(s["cost_value"])
+
+
+@pytest.mark.parametrize("with_t", [False, True])
+def test_the_vectorised_cone_is_the_lmi_at_every_sample(with_t):
+    """The 2 × 2 sample constraints as one second-order cone give the optimum of one LMI per
+    sample, written out independently, on a random problem (active constraints included)."""
+    import cvxpy as cp
+
+    from rnpid_verify.design.synthesis import _lmis_at_samples
+
+    rng = np.random.default_rng(7)
+    N, m = 40, 3
+    A = rng.normal(size=(N, 2, 2, m))
+    F = (A + np.swapaxes(A, 1, 2)) / 2
+    F0 = np.eye(2) * 2.0 + 0.3 * rng.normal(size=(N, 2, 2))
+    F0 = (F0 + np.swapaxes(F0, 1, 2)) / 2
+    c = rng.normal(size=m)
+    optima = []
+    for form in ("cone", "lmi"):
+        x, t = cp.Variable(m), cp.Variable()
+        shift = t if with_t else None
+        cons = [cp.abs(x) <= 3, t >= -1, t <= 1]
+        if form == "cone":
+            cons += _lmis_at_samples(F0, F, x, 0.25, shift)
+        else:
+            for k in range(N):
+                Q = F0[k] + sum(x[j] * F[k, :, :, j] for j in range(m))
+                Q = Q + (t if with_t else 0) * np.eye(2)
+                cons.append((Q + Q.T) / 2 >> 0.25 * np.eye(2))
+        prob = cp.Problem(cp.Minimize(c @ x + (t if with_t else 0)), cons)
+        prob.solve(solver="CLARABEL")
+        assert prob.status == cp.OPTIMAL
+        optima.append(prob.value)
+        Qs = F0 + np.einsum("kijm,m->kij", F, x.value) + (t.value if with_t else 0) * np.eye(2)
+        assert np.linalg.eigvalsh(Qs)[:, 0].min() >= 0.25 - 1e-6
+    assert optima[0] == pytest.approx(optima[1], rel=1e-6, abs=1e-7)
