@@ -105,6 +105,9 @@ class _Figures:
             fig = make()
             svg = svg_bytes(fig)
             w, h = svg_size_px(svg)
+            # the SVG's constrained layout stays for the PNG (a second layout pass would
+            # cost more than the drawing); its "tight" box is measured at its own dpi
+            fig.set_layout_engine("none")
             png = png_bytes(fig, dpi=PDF_DPI) if self.raster else None
         except Exception as exc:  # noqa: BLE001 - one bad figure must not stop the report
             self.warnings.append(f"figure {name} could not be drawn: "
