@@ -25,14 +25,14 @@ R(s)Ĵ(q) with R(s) a rotation, so Ĵ⁻ᵀAĴ⁻¹ (A constant along v) becomes
 the matrix moves, its eigenvalues do not. :func:`spectrally_invariant_direction` proves
 that the coefficients of the characteristic polynomial (the sums e_k of the principal
 k × k minors) do not change along v, by exact algebra: each e_k, with its sines and cosines
-expanded into those of single angles, is a rational function N/D of the sines S_x and
-cosines C_x; its derivative along v is Σ_x v_x (C_x ∂/∂S_x − S_x ∂/∂C_x), and the numerator
-D·∂_vN − N·∂_vD must reduce to the zero polynomial modulo the relations S_x² + C_x² − 1
-(a Gröbner basis: their leading terms S_x² are coprime). Then along the line z + s·v, e_k
-is a rational function of (cos s, sin s) whose derivative vanishes, hence one constant
-wherever it is defined: S(z) and S̃(L(z)) have the same characteristic polynomial and the
-same eigenvalues. Anything else in the entries (other functions of q, floats, fractional
-multiples of an angle) leaves the direction unproved.
+expanded into those of single angles, is a rational function N/D over ℚ of the angles x, their
+sines S_x and cosines C_x; its derivative along v is Σ_x v_x (∂/∂x + C_x ∂/∂S_x − S_x ∂/∂C_x),
+and the numerator D·∂_vN − N·∂_vD must reduce to the zero polynomial modulo the relations
+S_x² + C_x² − 1 (a Gröbner basis: their leading terms S_x² are coprime), so that it vanishes
+wherever the angles are real. Then along the line z + s·v, e_k is a meromorphic function of s
+whose derivative vanishes, hence one constant wherever it is defined: S(z) and S̃(L(z)) have
+the same characteristic polynomial and the same eigenvalues. Anything else in the entries
+(other functions of q, floats, fractional multiples of an angle) leaves the direction unproved.
 """
 
 from __future__ import annotations
@@ -80,6 +80,24 @@ def invariant_direction(S: sp.Matrix, symbols) -> tuple[int, ...] | None:
         if _constant_along(entries, symbols, v):
             return v
     return None
+
+
+# The exact algebra is attempted for characteristic polynomials of degree at most this: it
+# grows fast with the degree (a 3 × 3 Ĵ⁻ᵀM of the three-link arm took longer than the
+# searches it would save), while 2 × 2 matrices and norm embeddings of 2 × 2 blocks take
+# 0.01-0.3 s.
+MAX_DEGREE = 2
+
+
+def _spectrum_matrix(S: sp.Matrix) -> sp.Matrix:
+    """A matrix whose characteristic polynomial fixes the spectrum of S: for a norm embedding
+    [[0, A], [Aᵀ, 0]] (eigenvalues ±σ(A) and zeros) the smaller Gram matrix of A, else S."""
+    n = S.rows
+    for k in range(1, n):
+        if S[:k, :k].is_zero_matrix and S[k:, k:].is_zero_matrix:
+            A = S[:k, k:]
+            return A * A.T if k <= n - k else A.T * A
+    return S
 
 
 def _characteristic_coefficients(S: sp.Matrix) -> list[sp.Expr]:
@@ -146,10 +164,12 @@ class _TrigFractions:
 
 def spectrally_invariant_direction(S: sp.Matrix, symbols) -> tuple[int, ...] | None:
     """An integer direction v along which the spectrum of S is proved constant (see the
-    module docstring), or None. The candidates are those of :func:`invariant_direction`."""
+    module docstring), or None. The candidates are those of :func:`invariant_direction`;
+    matrices whose spectrum needs a characteristic polynomial of degree above
+    :data:`MAX_DEGREE` are not tried."""
     symbols = tuple(symbols)
-    S = sp.Matrix(S)
-    if len(symbols) < 2 or not S.free_symbols:
+    S = _spectrum_matrix(sp.Matrix(S))
+    if len(symbols) < 2 or not S.free_symbols or S.rows > MAX_DEGREE:
         return None
     algebra = _TrigFractions(symbols)
     coefficients = algebra.convert(_characteristic_coefficients(S))

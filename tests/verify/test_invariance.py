@@ -187,3 +187,17 @@ def test_the_spectral_cap_makes_a_rotating_valley_a_short_search(monkeypatch):
         assert res.upper >= dense
     assert capped.converged and not plain.converged, (capped.message, plain.message)
     assert capped.upper <= plain.upper
+
+
+def test_larger_characteristic_polynomials_are_not_attempted():
+    """The exact algebra is bounded: a 3 × 3 matrix with a rotating 2 × 2 block is spectrally
+    invariant, but its cubic characteristic polynomial is beyond MAX_DEGREE; a norm embedding
+    is judged by its smaller Gram matrix (2 × 2 here, though the embedding is 5 × 5)."""
+    from rnpid_verify.verify.invariance import MAX_DEGREE
+
+    assert MAX_DEGREE == 2
+    S = sp.diag(_rotated_valley(), sp.Integer(1))
+    assert spectrally_invariant_direction(S, (q1, q2)) is None
+    A = sp.Matrix.vstack(_absolute_angle_jacobian(), sp.Matrix([[0, 0]]))   # 3 × 2
+    E = sp.Matrix(sp.BlockMatrix([[sp.zeros(3), A], [A.T, sp.zeros(2)]]))
+    assert spectrally_invariant_direction(E, (q1, q2)) == (1, 1)
