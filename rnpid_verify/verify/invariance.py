@@ -145,7 +145,6 @@ class _TrigFractions:
             values = [K.from_expr(e) for e in exprs]
         except (sp.polys.polyerrors.PolynomialError, ValueError, TypeError):
             return None      # another function or an irrational number in an entry
-        self.field = K
         self.relations = [K.from_expr(S_a**2 + C_a**2 - 1).numer for S_a, C_a in pairs.values()]
         self.moving = [(K.from_expr(z).numer, K.from_expr(S_z).numer, K.from_expr(C_z).numer)
                        for z, (S_z, C_z) in self.pairs.items()]
