@@ -80,15 +80,22 @@ def test_the_image_box_holds_the_image_of_the_region():
                        rtol=1e-13)
 
 
-def test_the_cap_turns_a_segment_of_maximisers_into_a_short_search(monkeypatch):
-    region, fn = _slanted_region(), _valley()
-    Z = np.random.default_rng(2).uniform(region.box.lower, region.box.upper, (200000, 2))
+def _capped_and_plain(fn, seed: int, monkeypatch):
+    """sup λ_max over the slanted region with the cap and without it (the cap asked for
+    never), each checked to dominate a dense sample."""
+    region = _slanted_region()
+    Z = np.random.default_rng(seed).uniform(region.box.lower, region.box.upper, (200000, 2))
     dense = float(np.max(fn.lambda_max_values(Z[region.feasible_mask(Z)])))
     capped = bb.sup_lambda_max(fn, region, rel_tol=1e-6, box_budget=3000)
     monkeypatch.setattr(bb, "CAP_AFTER_BOXES", 10**9)
     plain = bb.sup_lambda_max(fn, region, rel_tol=1e-6, box_budget=3000)
     for res in (capped, plain):
         assert res.upper >= dense
+    return capped, plain
+
+
+def test_the_cap_turns_a_segment_of_maximisers_into_a_short_search(monkeypatch):
+    capped, plain = _capped_and_plain(_valley(), 2, monkeypatch)
     assert capped.converged and not plain.converged, (capped.message, plain.message)
     assert capped.boxes < plain.boxes
     assert capped.upper <= plain.upper
@@ -176,15 +183,8 @@ def test_plain_angles_count_in_the_derivative():
 
 
 def test_the_spectral_cap_makes_a_rotating_valley_a_short_search(monkeypatch):
-    region = _slanted_region()
     fn = SymmetricMatrixFunction(_rotated_valley(), (q1, q2))
-    Z = np.random.default_rng(4).uniform(region.box.lower, region.box.upper, (200000, 2))
-    dense = float(np.max(fn.lambda_max_values(Z[region.feasible_mask(Z)])))
-    capped = bb.sup_lambda_max(fn, region, rel_tol=1e-6, box_budget=3000)
-    monkeypatch.setattr(bb, "CAP_AFTER_BOXES", 10**9)
-    plain = bb.sup_lambda_max(fn, region, rel_tol=1e-6, box_budget=3000)
-    for res in (capped, plain):
-        assert res.upper >= dense
+    capped, plain = _capped_and_plain(fn, 4, monkeypatch)
     assert capped.converged and not plain.converged, (capped.message, plain.message)
     assert capped.upper <= plain.upper
 
