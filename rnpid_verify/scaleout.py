@@ -62,7 +62,7 @@ import socket
 import threading
 import time
 from collections.abc import Callable, Hashable, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import ProcessPoolExecutor
 from typing import Any, TypeVar
 
 import numpy as np
@@ -72,7 +72,8 @@ from .errors import SchedulerUnreachable
 __all__ = ["Executor", "SerialExecutor", "LocalExecutor", "DaskExecutor", "Progress",
            "SchedulerUnreachable", "check_scheduler", "parse_scheduler_address",
            "init_worker_process", "NO_WORKER_TIMEOUT", "PARENT_POLL_SECONDS", "task_seed",
-           "process_cache", "seed_process_cache", "config_key", "clear_process_cache"]
+           "process_cache", "seed_process_cache", "config_key", "clear_process_cache",
+           "forked_map"]
 
 T = TypeVar("T")
 
@@ -307,7 +308,8 @@ def _stop_processes(processes: Sequence[multiprocessing.process.BaseProcess]) ->
 
 
 class LocalExecutor(Executor):
-    """A ``concurrent.futures.ProcessPoolExecutor`` over all cores (spawned workers).
+    """A ``concurrent.futures.ProcessPoolExecutor`` over all cores (spawned workers, or
+    forked ones with ``start_method="fork"``: see :func:`forked_map`).
 
     The pool starts on first use and is kept until :meth:`close`, so the workers' process
     caches survive from one sweep to the next. Its workers run :func:`init_worker_process`
@@ -316,10 +318,11 @@ class LocalExecutor(Executor):
     :meth:`map` starts a fresh pool.
     """
 
-    def __init__(self, max_workers: int | None = None):
+    def __init__(self, max_workers: int | None = None, start_method: str = _START_METHOD):
         if max_workers is not None and int(max_workers) < 1:
             raise ValueError(f"LocalExecutor: max_workers must be >= 1, got {max_workers}")
         self._max_workers = int(max_workers) if max_workers else _available_cores()
+        self._start_method = start_method
         self._pool: ProcessPoolExecutor | None = None
 
     @property
@@ -330,7 +333,7 @@ class LocalExecutor(Executor):
         if self._pool is None:
             self._pool = ProcessPoolExecutor(
                 max_workers=self._max_workers,
-                mp_context=multiprocessing.get_context(_START_METHOD),
+                mp_context=multiprocessing.get_context(self._start_method),
                 initializer=init_worker_process, initargs=(os.getpid(),))
         return self._pool
 
@@ -341,15 +344,21 @@ class LocalExecutor(Executor):
         out: list[Any] = [None] * len(tasks)
         try:
             pool = self._ensure_pool()
-            futures = {pool.submit(fn, *args): k for k, args in enumerate(tasks)}
-            pending, done_count = set(futures), 0
-            while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for fut in done:
-                    out[futures[fut]] = fut.result()
-                    done_count += 1
-                    if progress:
-                        progress(done_count, len(tasks))
+            # Finished futures arrive through a queue, not concurrent.futures.wait: wait()
+            # takes every pending future's lock one by one, and a Ctrl-C between two of them
+            # leaves the ones taken locked for good, so the pool's shutdown (which cancels
+            # them) hangs the interpreter's exit.
+            finished: queue.SimpleQueue = queue.SimpleQueue()
+            futures = {}
+            for k, args in enumerate(tasks):
+                fut = pool.submit(fn, *args)
+                futures[fut] = k
+                fut.add_done_callback(finished.put)
+            for done_count in range(1, len(tasks) + 1):
+                fut = finished.get()
+                out[futures[fut]] = fut.result()
+                if progress:
+                    progress(done_count, len(tasks))
         except BaseException:
             # Ctrl-C, a failed task or a dead worker: the other results are not wanted, so
             # stop the workers now rather than wait for their running tasks.
@@ -390,6 +399,47 @@ class LocalExecutor(Executor):
 
     def __repr__(self) -> str:
         return f"LocalExecutor(max_workers={self._max_workers})"
+
+
+_FORKED_TASK: Callable[[int], Any] | None = None
+
+
+def _run_forked_task(k: int) -> Any:
+    return _FORKED_TASK(k)
+
+
+def forked_map(fn: Callable[[int], T], count: int, workers: int | None = None, *,
+               progress: Progress | None = None) -> list[T]:
+    """``[fn(k) for k in range(count)]``, computed in up to ``workers`` forked children of
+    this process (default: the cores available); ``progress(done, count)`` after each.
+
+    For work on objects that do not pickle (compiled SymPy functions, Matplotlib figures):
+    a child inherits ``fn`` and everything it reads as they are at the fork, and only ``k``
+    and the result cross the pipe (a result must pickle). The children are a
+    :class:`LocalExecutor`'s: they ignore SIGINT and exit when this process dies; Ctrl-C,
+    a failing task or a dead child terminates them at once and is raised here.
+
+    Runs in this process, in order, when one worker would do (``workers`` or ``count``
+    ≤ 1), where ``fork`` does not exist, and while this process runs another Python thread
+    (a Dask client's, say): a child inherits every lock as it was at the fork, and one held
+    by the other thread would stay held in it for good."""
+    global _FORKED_TASK
+    workers = min(_available_cores() if workers is None else int(workers), count)
+    if (workers <= 1 or threading.active_count() > 1
+            or "fork" not in multiprocessing.get_all_start_methods()):
+        out = []
+        for k in range(count):
+            out.append(fn(k))
+            if progress:
+                progress(k + 1, count)
+        return out
+    _FORKED_TASK = fn
+    try:
+        with LocalExecutor(workers, start_method="fork") as pool:
+            return pool.map(_run_forked_task, [(k,) for k in range(count)],
+                            progress=progress)
+    finally:
+        _FORKED_TASK = None
 
 
 # --- Dask -------------------------------------------------------------------------------------

@@ -10,7 +10,6 @@ arithmetic. Infima (λ_m{M}) are mirrored: their rigorous side is the lower boun
 from __future__ import annotations
 
 import math
-import multiprocessing
 import os
 import time
 from collections.abc import Callable
@@ -27,7 +26,7 @@ from ..derivations.codegen import to_arb
 from ..derivations.model import ArmModel, exact
 from ..derivations.quantities import Quantities, symmetric_part
 from ..derivations.shaping import ShapingFunction
-from ..scaleout import init_worker_process
+from ..scaleout import forked_map
 from .boxes import Box, Region
 from .branch_and_bound import InfResult, SupResult, inf_lambda_min, sup_lambda_max, sup_ratio
 from .enclosure import RatioFunction, SymmetricMatrixFunction, norm_embedding
@@ -344,32 +343,27 @@ class ConstantsEngine:
     def all(self, progress: Progress | None = None, workers: int | None = None
             ) -> dict[str, ConstantBound]:
         """Every constant. With ``workers`` > 1 the independent suprema run in forked
-        processes (each inherits the compiled functions); η is composed afterwards.
-
-        The children ignore SIGINT and exit when this process dies
-        (:func:`~rnpid_verify.scaleout.init_worker_process`); Ctrl-C here terminates them
-        (leaving the pool's ``with`` block)."""
+        processes (:func:`~rnpid_verify.scaleout.forked_map`: each inherits the compiled
+        functions, exits when this process dies, and Ctrl-C here terminates them); η is
+        composed afterwards."""
         names = self.names()
         independent = [n for n in names if n not in ("eta", "p")] + (
             ["p_derived"] if self.config.estimate.p != "derive" else ["p"])
         independent = [n for n in independent if n not in self.cache]
         workers = _default_workers() if workers is None else workers
-        if workers > 1 and len(independent) > 1:
-            global _FORKED_ENGINE
-            _FORKED_ENGINE = self
-            ctx = multiprocessing.get_context("fork")
-            try:
-                with ctx.Pool(workers, initializer=init_worker_process,
-                              initargs=(os.getpid(),)) as pool:
-                    for k, (name, bound, extra) in enumerate(
-                            pool.imap_unordered(_compute_in_child, independent)):
-                        self.cache[name] = bound
-                        if extra is not None:
-                            self.g_hat_per_joint = extra
-                        if progress:
-                            progress(f"{name} ({k + 1}/{len(names)})")
-            finally:
-                _FORKED_ENGINE = None
+
+        def compute(k: int):
+            return self.get(independent[k]), getattr(self, "g_hat_per_joint", None)
+
+        def say(done: int, total: int) -> None:
+            if progress:
+                progress(f"workspace constants ({done}/{total})")
+
+        for name, (bound, extra) in zip(independent, forked_map(
+                compute, len(independent), workers, progress=say)):
+            self.cache[name] = bound
+            if extra is not None:
+                self.g_hat_per_joint = extra
         for k, name in enumerate(names):
             if name not in self.cache and progress:
                 progress(f"{name} ({k + 1}/{len(names)})")
@@ -386,8 +380,6 @@ CONSTANT_NAMES = ("p", "k_c", "k_g", "k_g_bar", "k_j", "k_j_bar", "mu_bar", "lam
 # The suprema η is composed of (products of two of them): computed to half the tolerance so
 # that η's own gap stays within it.
 ETA_PARTS = ("k_c", "p", "sup_norm_Jhat_inv", "sup_norm_Jhat_T", "sup_norm_Jhat_invT_M")
-
-_FORKED_ENGINE: ConstantsEngine | None = None
 
 # The controller entries a constant reads (every constant reads the arm, its estimate, the
 # task and Ω, the verification settings and the seed). K_p, K_I, α, τ̄ and s_I move none.
@@ -419,12 +411,6 @@ def reusable_constants(old: Config, new: Config, constants: dict[str, ConstantBo
 
 def _default_workers() -> int:
     return max(1, min(4, os.cpu_count() or 1))
-
-
-def _compute_in_child(name: str):
-    engine = _FORKED_ENGINE
-    bound = engine.get(name)
-    return name, bound, getattr(engine, "g_hat_per_joint", None)
 
 
 def _numpy_of(symbols, expr):

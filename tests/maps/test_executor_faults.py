@@ -60,18 +60,22 @@ SWEEP_SCRIPT = textwrap.dedent('''
 ''')
 
 
-# A forked multiprocessing pool, as ConstantsEngine.all runs the workspace constants: tasks
-# that finish now and then (so a child may write to its dead parent's pipe) for a long time.
-# Like the CLI, the parent turns SIGINT and SIGTERM into KeyboardInterrupt; the children
-# inherit that handler through fork.
+# forked_map (how ConstantsEngine.all runs the workspace constants and the report draws its
+# figures): tasks that finish now and then (so a child may write to its dead parent's pipe)
+# for a long time. Like the CLI, the parent turns SIGINT and SIGTERM into KeyboardInterrupt;
+# the children inherit that handler through fork.
 FORKED_POOL_SCRIPT = textwrap.dedent('''
-    import multiprocessing, os, signal, sys, time
+    import signal, sys, time
 
-    from rnpid_verify.scaleout import init_worker_process
+    from rnpid_verify.scaleout import forked_map
 
     def tick(k):
         time.sleep(0.05 * (k % 7))
         return k
+
+    def running(done, total):
+        if done == 20:
+            print("running", flush=True)
 
     def interrupt(signum, frame):
         raise KeyboardInterrupt
@@ -79,13 +83,8 @@ FORKED_POOL_SCRIPT = textwrap.dedent('''
     if __name__ == "__main__":
         signal.signal(signal.SIGINT, interrupt)
         signal.signal(signal.SIGTERM, interrupt)
-        ctx = multiprocessing.get_context("fork")
         try:
-            with ctx.Pool(2, initializer=init_worker_process,
-                          initargs=(os.getpid(),)) as pool:
-                for k in pool.imap_unordered(tick, range(100000)):
-                    if k == 20:
-                        print("running", flush=True)
+            forked_map(tick, 5000, 2, progress=running)
         except KeyboardInterrupt:
             sys.exit(130)
 ''')
