@@ -19,6 +19,7 @@ from .. import explain
 from ..design.axes import basis
 from ..design.remedies import apply_changes
 from ..errors import ConfigError
+from ..scaleout import forked_map
 from .bundle import ReportBundle
 from .context import (
     SECTIONS,
@@ -84,8 +85,34 @@ class ReportFiles:
     timings: dict[str, float] = field(default_factory=dict)
 
 
+@dataclass(eq=False)
+class _Pending:
+    """A figure asked for and not drawn yet: its place in the report's context until
+    :meth:`_Figures.resolve` puts the drawn figure (or nothing) there."""
+
+    name: str
+    make: Callable[[], Any]
+    caption: str
+    alt: str
+
+
+def _draw(make: Callable[[], Any], raster: bool) -> tuple[bytes, float, float, bytes | None]:
+    """(SVG, its width and height [px], PNG for the PDF or None) of the figure ``make()``."""
+    fig = make()
+    svg = svg_bytes(fig)
+    w, h = svg_size_px(svg)
+    # the SVG's constrained layout stays for the PNG (a second layout pass would cost more
+    # than the drawing); its "tight" box is measured at its own dpi
+    fig.set_layout_engine("none")
+    png = png_bytes(fig, dpi=PDF_DPI) if raster else None
+    return svg, w, h, png
+
+
 class _Figures:
-    """Numbers, encodes and collects the figures as the report is assembled.
+    """Collects the figures as the report's context is assembled, draws them all at once
+    (:meth:`draw`: in forked processes, one figure per task, since each is independent
+    of the others and Matplotlib's text layout is most of the report's time), then numbers
+    and encodes them.
 
     With ``raster`` each figure is also drawn as a PNG for the PDF: WeasyPrint draws an
     inline SVG node by node in Python (about 15 s for the report's ~30 000 nodes, most of
@@ -98,28 +125,53 @@ class _Figures:
         self.count = 0
         self.raster = raster
         self.pdf_uris: dict[str, str] = {}   # SVG data URI -> PNG data URI
+        self._pending: list[_Pending] = []
+        self._drawn: dict[int, dict[str, Any] | None] = {}   # id(pending) -> figure
 
-    def add(self, name: str, make: Callable[[], Any], caption: str, alt: str
-            ) -> dict[str, Any] | None:
-        try:
-            fig = make()
-            svg = svg_bytes(fig)
-            w, h = svg_size_px(svg)
-            # the SVG's constrained layout stays for the PNG (a second layout pass would
-            # cost more than the drawing); its "tight" box is measured at its own dpi
-            fig.set_layout_engine("none")
-            png = png_bytes(fig, dpi=PDF_DPI) if self.raster else None
-        except Exception as exc:  # noqa: BLE001 - one bad figure must not stop the report
-            self.warnings.append(f"figure {name} could not be drawn: "
-                                 f"{type(exc).__name__}: {exc}")
+    def add(self, name: str, make: Callable[[], Any], caption: str, alt: str) -> _Pending:
+        """Ask for the figure ``make()``; it is drawn by :meth:`draw`."""
+        pending = _Pending(name, make, caption, alt)
+        self._pending.append(pending)
+        return pending
+
+    def draw(self, workers: int | None = None) -> None:
+        """Draw every figure asked for (``workers``: forked processes, default the cores
+        available), numbered in the order they were asked for. A figure that fails is
+        left out with a warning: one bad figure must not stop the report."""
+        def task(k: int):
+            try:
+                return _draw(self._pending[k].make, self.raster)
+            except Exception as exc:  # noqa: BLE001 - reported, the others are drawn
+                return f"{type(exc).__name__}: {exc}"
+
+        for pending, drawn in zip(self._pending, forked_map(task, len(self._pending),
+                                                            workers)):
+            self._drawn[id(pending)] = self._entry(pending, drawn)
+
+    def _entry(self, pending: _Pending, drawn) -> dict[str, Any] | None:
+        if isinstance(drawn, str):
+            self.warnings.append(f"figure {pending.name} could not be drawn: {drawn}")
             return None
+        svg, w, h, png = drawn
         self.count += 1
-        self.files[f"{name}.svg"] = svg
+        self.files[f"{pending.name}.svg"] = svg
         uri = data_uri(svg, "image/svg+xml")
         if png is not None:
             self.pdf_uris[uri] = data_uri(png, "image/png")
-        return {"id": f"fig-{name}", "number": self.count, "uri": uri,
-                "caption": caption, "alt": alt, "width": w, "height": h}
+        return {"id": f"fig-{pending.name}", "number": self.count, "uri": uri,
+                "caption": pending.caption, "alt": pending.alt, "width": w, "height": h}
+
+    def resolve(self, obj: Any) -> Any:
+        """``obj`` (the context: dicts and lists) with each figure asked for replaced by the
+        drawn one; one that could not be drawn becomes None, or leaves its list."""
+        if isinstance(obj, _Pending):
+            return self._drawn[id(obj)]
+        if isinstance(obj, dict):
+            return {k: self.resolve(v) for k, v in obj.items()}
+        if isinstance(obj, list):
+            return [self.resolve(v) for v in obj
+                    if not (isinstance(v, _Pending) and self._drawn[id(v)] is None)]
+        return obj
 
     def for_pdf(self, html: str) -> str:
         """``html`` with each figure's SVG replaced by its PNG (same size on the page)."""
@@ -186,7 +238,6 @@ def _maps_context(bundle, figs: _Figures) -> list[dict[str, Any]]:
     out = []
     for k, mp in enumerate(bundle.maps):
         base = _safe_name(mp.name, k)
-        entries = []
         sentence = None
         try:
             sentence = map_sentence(mp)
@@ -195,11 +246,9 @@ def _maps_context(bundle, figs: _Figures) -> list[dict[str, Any]]:
             figs.warnings.append(f"map {mp.name!r} could not be drawn: "
                                  f"{type(exc).__name__}: {exc}")
             made = []
-        for suffix, caption, fig in made:
-            f = figs.add(f"{base}_{suffix}", lambda fig=fig: fig, f"{mp.name}: {caption}",
-                         f"feasibility map {mp.name} {suffix}")
-            if f:
-                entries.append(f)
+        entries = [figs.add(f"{base}_{suffix}", lambda fig=fig: fig, f"{mp.name}: {caption}",
+                            f"feasibility map {mp.name} {suffix}")
+                   for suffix, caption, fig in made]
         out.append({"name": mp.name, "summary": _map_summary(mp), "notes": mp.notes,
                     "sentence": sentence, "figures": entries})
     return out
@@ -322,6 +371,7 @@ def build_report(bundle: ReportBundle, *, pdf: bool | None = None) -> ReportFile
         paths_fig = _paths_figure(bundle, ws, figs)
         maps = _maps_context(bundle, figs)
         basin_fig = _basin_figure(bundle, ws, figs)
+        figs.draw()
     timings["figures"] = time.perf_counter() - t0
 
     title = config.report.title or f"rnpid-verify report: {config.name}"
@@ -350,6 +400,7 @@ def build_report(bundle: ReportBundle, *, pdf: bool | None = None) -> ReportFile
         "closed_loop": closed_loop_view(bundle.stability, cert.closed_loop, basin_fig),
         "provenance": provenance_view(bundle, timings["figures"]),
     }
+    context = figs.resolve(context)
     t1 = time.perf_counter()
     html = render_html(context)
     timings["html"] = time.perf_counter() - t1
