@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from rnpid_verify.reports.figure_style import report_rc, svg_bytes, svg_size_px
+from rnpid_verify.reports.build import _Figures
+from rnpid_verify.reports.figure_style import new_figure, report_rc, svg_bytes, svg_size_px
 from rnpid_verify.reports.map_figures import map_figures
 from rnpid_verify.reports.simulation_figures import (
     envelope,
@@ -97,3 +98,44 @@ def test_workspace_figure_any_dimension(n):
     assert len(fig.axes) == {1: 1, 2: 1, 3: 3}[n]
     assert all(x.endswith("[rad]") for x, _ in _labels(fig))
     assert _no_pyplot_figures()
+
+
+def _line_figure(k: int) -> Figure:
+    fig = new_figure(3, 2)
+    ax = fig.add_subplot()
+    ax.plot(np.arange(10), np.arange(10) ** (1 + k / 4), label=f"curve {k}")
+    ax.set_xlabel("t [s]")
+    ax.legend()
+    return fig
+
+
+def _broken_figure() -> Figure:
+    raise RuntimeError("no data for this figure")
+
+
+def _figures(workers: int) -> _Figures:
+    figs = _Figures(raster=True)
+    context = {"first": figs.add("a", lambda: _line_figure(0), "A", "a"),
+               "maps": [figs.add("b", _broken_figure, "B", "b"),
+                        figs.add("c", lambda: _line_figure(2), "C", "c")],
+               "nested": {"bad": figs.add("d", _broken_figure, "D", "d"), "other": [1, None]}}
+    with report_rc():
+        figs.draw(workers)
+    figs.context = figs.resolve(context)
+    return figs
+
+
+def test_figures_drawn_in_forked_processes_are_those_drawn_here():
+    """The report's figures drawn two at a time in forked children: the same SVG and PNG
+    bytes as drawn one after the other here, numbered in the order they were asked for; a
+    figure that fails leaves its list (or becomes None) with a warning naming it."""
+    here, forked = _figures(1), _figures(2)
+    assert forked.files == here.files and set(here.files) == {"a.svg", "c.svg"}
+    assert forked.pdf_uris == here.pdf_uris and len(here.pdf_uris) == 2
+    ctx = forked.context
+    assert [ctx["first"]["number"], ctx["maps"][0]["number"]] == [1, 2]
+    assert [f["id"] for f in ctx["maps"]] == ["fig-c"]
+    assert ctx["nested"] == {"bad": None, "other": [1, None]}
+    assert forked.warnings == here.warnings == [
+        "figure b could not be drawn: RuntimeError: no data for this figure",
+        "figure d could not be drawn: RuntimeError: no data for this figure"]
