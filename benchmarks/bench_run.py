@@ -44,7 +44,8 @@ def bench(path: Path) -> float:
     base = timings.get("derive", float("nan"))
     print(f"\n{path.name}: exit {code}, total {total:.2f} s "
           f"(ratio to derivation {total / base:.1f})")
-    rest = total - sum(timings.values())
+    # the audit runs alongside the stages before it: only what the run waited for counts
+    rest = total - sum(s for k, s in timings.items() if k != "audit" or "audit_wait" not in timings)
     for stage, s in [*timings.items(), ("report, writes, start-up", rest)]:
         print(f"  {stage:<26} {s:7.2f} s   {s / base:6.1f} × derivation")
     return total

@@ -25,6 +25,7 @@ from .config import Config
 from .derivations.checks import model_checks
 from .derivations.model import ArmModel, build_model
 from .interpretations import interpretations
+from .scaleout import Background, in_background
 from .verify.certify import Verification, verify
 
 __all__ = ["RunResult", "DesignAnswers", "run", "versions", "Progress", "Stages",
@@ -233,18 +234,36 @@ def _campaign(config: Config, scheduler: str | None, progress: Progress):
     return result
 
 
-def _audit(config: Config, model: ArmModel, ver: Verification, progress: Progress):
+def _auditable(ver: Verification) -> bool:
+    return ver.equilibrium is not None and bool(ver.constants.get("mu_bar")) and \
+        ver.constants["mu_bar"].upper is not None
+
+
+def _audit_of(result: RunResult):
+    """The audit of ``result``'s proof (a pure function of its configuration, model and
+    verification: what :func:`run` computes alongside the other stages)."""
     from .audit import audit
 
-    if ver.equilibrium is None or not ver.constants.get("mu_bar") or \
-            ver.constants["mu_bar"].upper is None:
+    return audit(result.config, result.model, result.verification,
+                 seed=result.config.simulation.seed)
+
+
+def _audit(result: RunResult, progress: Progress, job: Background | None = None):
+    if not _auditable(result.verification):
         progress("audit", 1.0, "skipped: no equilibrium or constants to audit against")
         return None
-    progress("audit", 0.0, "checking the steps of the proof and searching for counterexamples")
-    result = audit(config, model, ver, seed=config.simulation.seed)
-    progress("audit", 1.0, f"{len(result.findings)} findings, "
-                           f"{len(result.counterexamples)} counterexamples")
-    return result
+    if job is None:
+        progress("audit", 0.0,
+                 "checking the steps of the proof and searching for counterexamples")
+        audit_result = _audit_of(result)
+    else:
+        progress("audit", 0.0, "waiting for the audit of the proof, which ran alongside "
+                               "the other stages" if job.forked else
+                 "checking the steps of the proof and searching for counterexamples")
+        audit_result = job.result()
+    progress("audit", 1.0, f"{len(audit_result.findings)} findings, "
+                           f"{len(audit_result.counterexamples)} counterexamples")
+    return audit_result
 
 
 def verdict_after_audit(verdict: Verdict, audit_result) -> tuple[Verdict, str]:
@@ -367,27 +386,46 @@ def with_maps(result: RunResult, *, progress: Progress = _quiet,
 def with_audit(result: RunResult, *, progress: Progress = _quiet) -> RunResult:
     """``result`` with the audit of the proof; a CERTIFIED verdict whose proof is refuted at
     a re-checked state becomes INCONCLUSIVE (:func:`verdict_after_audit`)."""
+    return _with_audit(result, progress)
+
+
+def _with_audit(result: RunResult, progress: Progress, job: Background | None = None
+                ) -> RunResult:
     t0 = time.perf_counter()
-    audit_result = _audit(result.config, result.model, result.verification, progress)
-    timings = result.timings | {"audit": time.perf_counter() - t0}
+    audit_result = _audit(result, progress, job)
+    waited = time.perf_counter() - t0
+    if job is not None and job.forked and job.seconds is not None:
+        # computed alongside the stages before it: its own time, and what the run waited
+        timings = result.timings | {"audit": job.seconds, "audit_wait": waited}
+    else:
+        timings = result.timings | {"audit": waited}
     return _assembled(dataclasses.replace(result, audit=audit_result, timings=timings))
 
 
 def run(config: Config, config_sha256: str, progress: Progress = _quiet,
         stages: Stages = Stages()) -> RunResult:
     """The whole job: derive and verify, then the stages ``stages`` selects, in this order:
-    stability, simulations, design, maps, audit."""
+    stability, simulations, design, maps, audit.
+
+    The audit reads only the verification, so it is computed in a forked child from the
+    start of the stability stage on (:func:`~rnpid_verify.scaleout.in_background`: on a
+    second core, beside stages that use one for most of their time) and collected in its
+    place; where this process may not fork it runs there, as before."""
     result = derive_and_verify(config, config_sha256, progress)
-    if stages.stability:
-        result = with_stability(result, progress=progress, scheduler=stages.scheduler)
-    if stages.simulate:
-        result = with_simulations(result, progress=progress, scheduler=stages.scheduler)
-    if stages.design:
-        result = with_design(result, progress=progress)
-    if stages.maps:
-        result = with_maps(result, progress=progress, scheduler=stages.scheduler)
-    if stages.audit:
-        result = with_audit(result, progress=progress)
+    verified = result
+    audit = (lambda: _audit_of(verified)) if stages.audit and _auditable(
+        result.verification) else None
+    with in_background(audit) as audit_job:
+        if stages.stability:
+            result = with_stability(result, progress=progress, scheduler=stages.scheduler)
+        if stages.simulate:
+            result = with_simulations(result, progress=progress, scheduler=stages.scheduler)
+        if stages.design:
+            result = with_design(result, progress=progress)
+        if stages.maps:
+            result = with_maps(result, progress=progress, scheduler=stages.scheduler)
+        if stages.audit:
+            result = _with_audit(result, progress, audit_job)
     return result
 
 

@@ -61,7 +61,7 @@ import signal
 import socket
 import threading
 import time
-from collections.abc import Callable, Hashable, Sequence
+from collections.abc import Callable, Hashable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any, TypeVar
 
@@ -73,7 +73,7 @@ __all__ = ["Executor", "SerialExecutor", "LocalExecutor", "DaskExecutor", "Progr
            "SchedulerUnreachable", "check_scheduler", "parse_scheduler_address",
            "init_worker_process", "NO_WORKER_TIMEOUT", "PARENT_POLL_SECONDS", "task_seed",
            "process_cache", "seed_process_cache", "config_key", "clear_process_cache",
-           "forked_map"]
+           "forked_map", "in_background"]
 
 T = TypeVar("T")
 
@@ -401,6 +401,16 @@ class LocalExecutor(Executor):
         return f"LocalExecutor(max_workers={self._max_workers})"
 
 
+def _may_fork() -> bool:
+    """Whether this process may fork workers: ``fork`` exists, this is no daemonic process
+    (which may not have children), and no other Python thread runs (a Dask client's, a
+    pool's manager): a child inherits every lock as it was at the fork, and one held by the
+    other thread would stay held in it for good."""
+    return ("fork" in multiprocessing.get_all_start_methods()
+            and not multiprocessing.current_process().daemon
+            and threading.active_count() == 1)
+
+
 _FORKED_TASK: Callable[[int], Any] | None = None
 
 
@@ -420,13 +430,10 @@ def forked_map(fn: Callable[[int], T], count: int, workers: int | None = None, *
     a failing task or a dead child terminates them at once and is raised here.
 
     Runs in this process, in order, when one worker would do (``workers`` or ``count``
-    ≤ 1), where ``fork`` does not exist, and while this process runs another Python thread
-    (a Dask client's, say): a child inherits every lock as it was at the fork, and one held
-    by the other thread would stay held in it for good."""
+    ≤ 1) or when :func:`_may_fork` says no."""
     global _FORKED_TASK
     workers = min(_available_cores() if workers is None else int(workers), count)
-    if (workers <= 1 or threading.active_count() > 1
-            or "fork" not in multiprocessing.get_all_start_methods()):
+    if workers <= 1 or not _may_fork():
         out = []
         for k in range(count):
             out.append(fn(k))
@@ -727,3 +734,81 @@ class DaskExecutor(Executor):
 
     def __repr__(self) -> str:
         return f"DaskExecutor({self.address!r})"
+
+
+def _background_child(fn: Callable[[], Any], conn, parent_pid: int) -> None:
+    init_worker_process(parent_pid)
+    t0 = time.perf_counter()
+    try:
+        answer = ("value", fn(), time.perf_counter() - t0)
+    except Exception as exc:  # noqa: BLE001 - raised again in the parent
+        answer = ("raised", exc, 0.0)
+    try:
+        conn.send(answer)
+    except Exception as exc:  # noqa: BLE001 - the value or the exception does not pickle
+        conn.send(("raised", RuntimeError(f"{type(exc).__name__}: {exc}"), 0.0))
+    conn.close()
+
+
+class Background:
+    """``fn()`` computed in a forked child while this process goes on with other work
+    (:func:`in_background`); :meth:`result` waits for it."""
+
+    def __init__(self, fn: Callable[[], T]):
+        self._fn = fn
+        self._process = None
+        self.forked = False  # whether a child was started (it may be gone by now)
+        self._conn = None
+        self.seconds: float | None = None   # what fn() itself took, wherever it ran
+        if _may_fork():
+            ctx = multiprocessing.get_context("fork")
+            self._conn, child_end = ctx.Pipe(duplex=False)
+            self._process = ctx.Process(target=_background_child, daemon=True,
+                                        args=(fn, child_end, os.getpid()))
+            self._process.start()
+            self.forked = True
+            child_end.close()
+
+    def result(self) -> T:
+        """The value of ``fn()`` (an exception it raised is raised here). Computed here
+        and now when no child was started, or when the child died without an answer."""
+        if self._process is None:
+            t0 = time.perf_counter()
+            value = self._fn()
+            self.seconds = time.perf_counter() - t0
+            return value
+        try:
+            kind, value, self.seconds = self._conn.recv()
+        except EOFError:  # the child died (killed, out of memory): do the work here
+            kind = None
+        finally:
+            self.stop()
+        if kind is None:
+            return self.result()
+        if kind == "raised":
+            raise value
+        return value
+
+    def stop(self) -> None:
+        """Stop the child (if still running) and release it; :meth:`result` then computes
+        here."""
+        process, self._process = self._process, None
+        if process is not None:
+            _stop_processes([process])
+            self._conn.close()
+
+
+@contextlib.contextmanager
+def in_background(fn: Callable[[], T] | None) -> Iterator[Background | None]:
+    """``with in_background(fn) as job: ...; job.result()``: ``fn()`` runs in a forked child
+    (a daemon that ignores SIGINT and exits when this process dies) while the block runs;
+    leaving the block, by an exception (Ctrl-C) or not, stops a child still running. Where
+    this process may not fork (:func:`_may_fork`) ``job.result()`` computes ``fn()`` here.
+    ``fn`` must be a pure function of what it reads, its value must pickle. ``fn`` None:
+    nothing to do, ``job`` is None."""
+    job = None if fn is None else Background(fn)
+    try:
+        yield job
+    finally:
+        if job is not None:
+            job.stop()

@@ -277,3 +277,15 @@ def test_stages_added_one_by_one_make_the_whole_run(certified_run):
 
     assert [r.scheme for r in staged.simulations] == [r.scheme for r in whole.simulations]
     assert untimed(staged.certificate.to_json()) == untimed(whole.certificate.to_json())
+
+
+def test_the_audit_computed_alongside_the_stages_is_the_audit_in_its_place(certified_run):
+    """run() computes the audit in a forked child from the stability stage on; what it
+    collects is the audit with_audit() computes in this process, verdict included."""
+    alongside = rv.run(CERTIFIED, **(ONLY_VERIFY | {"audit": True, "simulate": True}))
+    in_place = rv.with_audit(certified_run)
+    assert "audit_wait" in alongside.timings and "audit_wait" not in in_place.timings
+    a, b = alongside.audit.to_json(), in_place.audit.to_json()
+    assert a.pop("seconds").keys() == b.pop("seconds").keys()
+    assert a == b and a["findings"]
+    assert alongside.certificate.verdict == in_place.certificate.verdict
