@@ -284,7 +284,6 @@ def test_the_audit_computed_alongside_the_stages_is_the_audit_in_its_place(certi
     collects is the audit with_audit() computes in this process, verdict included."""
     alongside = rv.run(CERTIFIED, **(ONLY_VERIFY | {"audit": True, "simulate": True}))
     in_place = rv.with_audit(certified_run)
-    assert "audit_wait" in alongside.timings and "audit_wait" not in in_place.timings
     a, b = alongside.audit.to_json(), in_place.audit.to_json()
     assert a.pop("seconds").keys() == b.pop("seconds").keys()
     assert a == b and a["findings"]

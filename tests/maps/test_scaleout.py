@@ -9,9 +9,7 @@ import os
 import socket
 import subprocess
 import sys
-import threading
 import time
-from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 import numpy as np
@@ -23,8 +21,6 @@ from rnpid_verify.scaleout import (
     LocalExecutor,
     SerialExecutor,
     config_key,
-    forked_map,
-    in_background,
     process_cache,
     task_seed,
 )
@@ -81,78 +77,6 @@ def test_a_failing_task_raises_and_the_executor_rejects_bad_tasks():
     with pytest.raises(TypeError):
         SerialExecutor().map(noisy_sum, [1, 2])
     assert SerialExecutor().map(noisy_sum, []) == []
-
-
-def test_forked_map_runs_unpicklable_work_in_children_and_keeps_the_order():
-    """A closure over a lambda (which no pool could pickle) runs in forked children; the
-    results come back in task order and progress counts every task."""
-    square = lambda x: x * x  # noqa: E731 - the point: it does not pickle
-    seen = []
-    out = forked_map(lambda k: (square(k), os.getpid()), 9, 2,
-                     progress=lambda d, t: seen.append((d, t)))
-    assert [v for v, _ in out] == [k * k for k in range(9)]
-    assert os.getpid() not in {pid for _, pid in out}
-    assert seen == [(k + 1, 9) for k in range(9)]
-
-
-def test_forked_map_stays_in_this_process_while_another_thread_runs():
-    stop = threading.Event()
-    other = threading.Thread(target=stop.wait, daemon=True)
-    other.start()
-    try:
-        assert {pid for pid in forked_map(lambda k: os.getpid(), 4, 2)} == {os.getpid()}
-    finally:
-        stop.set()
-        other.join()
-    assert forked_map(lambda k: os.getpid(), 3, 1) == [os.getpid()] * 3
-
-
-def test_forked_map_raises_a_failing_task_and_a_dead_child():
-    with pytest.raises(ValueError, match="task 3 fails"):
-        forked_map(failing, 6, 2)
-    with pytest.raises(BrokenProcessPool):  # not a hang waiting for the lost task
-        forked_map(lambda k: os._exit(1) if k == 2 else k, 6, 2)
-
-
-def _pid_after(seconds: float) -> int:
-    time.sleep(seconds)
-    return os.getpid()
-
-
-def test_in_background_computes_in_a_child_while_this_process_goes_on():
-    t0 = time.monotonic()
-    with in_background(lambda: _pid_after(1.0)) as job:
-        assert job.forked and time.monotonic() - t0 < 0.9  # the block was not held up
-        assert job.result() not in (os.getpid(), None)
-    assert job.seconds >= 1.0
-    with in_background(lambda: failing(3)) as job, pytest.raises(ValueError, match="task 3"):
-        job.result()
-    with in_background(None) as job:
-        assert job is None
-
-
-def test_in_background_computes_here_when_its_child_dies_or_may_not_fork():
-    parent = os.getpid()
-    with in_background(lambda: os.getpid() if os.getpid() == parent else os._exit(1)) as job:
-        assert job.forked and job.result() == parent
-    stop = threading.Event()
-    other = threading.Thread(target=stop.wait, daemon=True)
-    other.start()
-    try:
-        with in_background(os.getpid) as job:
-            assert not job.forked and job.result() == parent
-    finally:
-        stop.set()
-        other.join()
-
-
-def test_leaving_the_block_stops_the_background_child():
-    import psutil
-
-    with pytest.raises(KeyboardInterrupt), in_background(lambda: _pid_after(60)) as job:
-        child = psutil.Process(job._process.pid)
-        raise KeyboardInterrupt
-    assert not child.is_running() or child.status() == psutil.STATUS_ZOMBIE
 
 
 def test_config_key_keeps_infinity(certified_config):

@@ -1,0 +1,112 @@
+"""Work in forked children (scaleout.forked_map, scaleout.in_background): each check runs in
+a fresh interpreter, since whether a process may fork depends on the threads it runs, and a
+test process may hold threads of earlier tests (a Dask cluster's)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+PRELUDE = '''
+import os, threading, time
+from concurrent.futures.process import BrokenProcessPool
+
+import psutil
+import pytest
+
+from rnpid_verify.scaleout import forked_map, in_background
+
+def failing(x):
+    if x == 3:
+        raise ValueError("task 3 fails")
+    return x
+
+def pid_after(seconds):
+    time.sleep(seconds)
+    return os.getpid()
+
+class AnotherThread:
+    def __enter__(self):
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self.stop.wait, daemon=True)
+        self.thread.start()
+    def __exit__(self, *exc):
+        self.stop.set()
+        self.thread.join()
+'''
+
+
+def run(body: str) -> None:
+    script = PRELUDE + textwrap.dedent(body) + "\nprint('done')\n"
+    proc = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 0 and proc.stdout.strip().endswith("done"), proc.stderr
+
+
+def test_forked_map_runs_unpicklable_work_in_children_and_keeps_the_order():
+    """A closure over a lambda (which no pool could pickle) runs in forked children; the
+    results come back in task order and progress counts every task."""
+    run('''
+        square = lambda x: x * x
+        seen = []
+        out = forked_map(lambda k: (square(k), os.getpid()), 9, 2,
+                         progress=lambda d, t: seen.append((d, t)))
+        assert [v for v, _ in out] == [k * k for k in range(9)]
+        assert os.getpid() not in {pid for _, pid in out}
+        assert seen == [(k + 1, 9) for k in range(9)]
+    ''')
+
+
+def test_forked_map_stays_in_this_process_while_another_thread_runs():
+    run('''
+        with AnotherThread():
+            assert set(forked_map(lambda k: os.getpid(), 4, 2)) == {os.getpid()}
+        assert forked_map(lambda k: os.getpid(), 3, 1) == [os.getpid()] * 3
+    ''')
+
+
+def test_forked_map_raises_a_failing_task_and_a_dead_child():
+    run('''
+        with pytest.raises(ValueError, match="task 3 fails"):
+            forked_map(failing, 6, 2)
+        with pytest.raises(BrokenProcessPool):  # not a hang waiting for the lost task
+            forked_map(lambda k: os._exit(1) if k == 2 else k, 6, 2)
+    ''')
+
+
+def test_in_background_computes_in_a_child_while_this_process_goes_on():
+    run('''
+        t0 = time.monotonic()
+        with in_background(lambda: pid_after(1.0)) as job:
+            assert job.forked and time.monotonic() - t0 < 0.9  # the block was not held up
+            assert job.result() not in (os.getpid(), None)
+        assert job.seconds >= 1.0
+        with in_background(lambda: failing(3)) as job, pytest.raises(ValueError, match="3"):
+            job.result()
+        with in_background(None) as job:
+            assert job is None
+    ''')
+
+
+def test_in_background_computes_here_when_its_child_dies_or_may_not_fork():
+    run('''
+        parent = os.getpid()
+        with in_background(lambda: os.getpid() if os.getpid() == parent else os._exit(1)
+                           ) as job:
+            assert job.forked and job.result() == parent
+        with AnotherThread(), in_background(os.getpid) as job:
+            assert not job.forked and job.result() == parent
+    ''')
+
+
+def test_leaving_the_block_stops_the_background_child():
+    run('''
+        with pytest.raises(KeyboardInterrupt), in_background(lambda: pid_after(60)) as job:
+            child = psutil.Process(job._process.pid)
+            raise KeyboardInterrupt
+        assert not child.is_running() or child.status() == psutil.STATUS_ZOMBIE
+    ''')
