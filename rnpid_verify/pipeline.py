@@ -252,15 +252,10 @@ def _audit(result: RunResult, progress: Progress, job: Background | None = None)
     if not _auditable(result.verification):
         progress("audit", 1.0, "skipped: no equilibrium or constants to audit against")
         return None
-    if job is None:
-        progress("audit", 0.0,
-                 "checking the steps of the proof and searching for counterexamples")
-        audit_result = _audit_of(result)
-    else:
-        progress("audit", 0.0, "waiting for the audit of the proof, which ran alongside "
-                               "the other stages" if job.forked else
-                 "checking the steps of the proof and searching for counterexamples")
-        audit_result = job.result()
+    progress("audit", 0.0, "waiting for the audit of the proof, which ran alongside the "
+                           "other stages" if job is not None and job.forked else
+             "checking the steps of the proof and searching for counterexamples")
+    audit_result = _audit_of(result) if job is None else job.result()
     progress("audit", 1.0, f"{len(audit_result.findings)} findings, "
                            f"{len(audit_result.counterexamples)} counterexamples")
     return audit_result
