@@ -55,6 +55,7 @@ import json
 import logging
 import multiprocessing
 import os
+import pickle
 import queue
 import re
 import signal
@@ -414,8 +415,22 @@ def _may_fork() -> bool:
 _FORKED_TASK: Callable[[int], Any] | None = None
 
 
-def _run_forked_task(k: int) -> Any:
-    return _FORKED_TASK(k)
+def _run_forked_task(k: int) -> tuple[Any, bytes | None]:
+    from .derivations import codegen
+
+    with codegen.recorded() as compiled:
+        out = _FORKED_TASK(k)
+    try:
+        return out, pickle.dumps(compiled) if compiled else None
+    except Exception:  # noqa: BLE001 - a formula that does not pickle is compiled again here
+        return out, None
+
+
+def _adopt_compiled(blob: bytes | None) -> None:
+    from .derivations import codegen
+
+    if blob is not None:
+        codegen.adopt(pickle.loads(blob))
 
 
 def forked_map(fn: Callable[[int], T], count: int, workers: int | None = None, *,
@@ -425,7 +440,9 @@ def forked_map(fn: Callable[[int], T], count: int, workers: int | None = None, *
 
     For work on objects that do not pickle (compiled SymPy functions, Matplotlib figures):
     a child inherits ``fn`` and everything it reads as they are at the fork, and only ``k``
-    and the result cross the pipe (a result must pickle). The children are a
+    and the result cross the pipe (a result must pickle), with the source of the formulas
+    the child compiled (:func:`~rnpid_verify.derivations.codegen.recorded`), which this
+    process adopts: its later work and later children do not compile them again. The children are a
     :class:`LocalExecutor`'s: they ignore SIGINT and exit when this process dies; Ctrl-C,
     a failing task or a dead child terminates them at once and is raised here.
 
@@ -443,8 +460,11 @@ def forked_map(fn: Callable[[int], T], count: int, workers: int | None = None, *
     _FORKED_TASK = fn
     try:
         with LocalExecutor(workers, start_method="fork") as pool:
-            return pool.map(_run_forked_task, [(k,) for k in range(count)],
+            done = pool.map(_run_forked_task, [(k,) for k in range(count)],
                             progress=progress)
+        for _, compiled in done:
+            _adopt_compiled(compiled)
+        return [out for out, _ in done]
     finally:
         _FORKED_TASK = None
 

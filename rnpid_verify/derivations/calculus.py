@@ -47,14 +47,15 @@ def _smooth(e: sp.Expr) -> bool:
                for node in sp.preorder_traversal(e))
 
 
-def _convert(exprs: list[sp.Expr], symbols: list[sp.Symbol]):
+def _convert(exprs: list[sp.Expr], symbols: list[sp.Symbol], constants: Sequence[sp.Symbol]):
     """``(symengine, expressions, symbols)`` as SymEngine objects, or None where converting
-    is not exact: a float, a symbol other than ``symbols`` (SymEngine keeps names, not
-    assumptions), or a function outside :data:`_SMOOTH`."""
+    is not exact: a float, a symbol other than ``symbols`` and ``constants`` (SymEngine
+    keeps names, not assumptions), or a function outside :data:`_SMOOTH`."""
     se = _symengine()
-    if se is None or len({z.name for z in symbols}) != len(symbols):
+    named = [*symbols, *constants]
+    if se is None or len({z.name for z in named}) != len(named):
         return None
-    allowed = set(symbols)
+    allowed = set(named)
     if any(not e.free_symbols <= allowed or not _smooth(e) for e in exprs):
         return None
     try:
@@ -73,39 +74,44 @@ def _pairs(d: int) -> list[tuple[int, int]]:
     return [(j, k) for j in range(d) for k in range(j, d)]
 
 
-def jacobian_rows(exprs: Sequence[sp.Expr], symbols: Sequence[sp.Symbol]
-                  ) -> list[list[sp.Expr]]:
-    """``rows[k][e] = d exprs[e] / d symbols[k]`` (gradients by variable), exactly."""
-    return _derivatives(exprs, symbols, second=False)[0]
+def jacobian_rows(exprs: Sequence[sp.Expr], symbols: Sequence[sp.Symbol],
+                  constants: Sequence[sp.Symbol] = ()) -> list[list[sp.Expr]]:
+    """``rows[k][e] = d exprs[e] / d symbols[k]`` (gradients by variable), exactly;
+    ``constants``: other symbols the expressions may hold (parameters)."""
+    return _derivatives(exprs, symbols, constants, second=False)[0]
 
 
-def gradients_and_hessians(exprs: Sequence[sp.Expr], symbols: Sequence[sp.Symbol]
+def gradients_and_hessians(exprs: Sequence[sp.Expr], symbols: Sequence[sp.Symbol],
+                           constants: Sequence[sp.Symbol] = ()
                            ) -> tuple[list[list[sp.Expr]], list[list[sp.Expr]]]:
     """``grads[k][e]`` as :func:`jacobian_rows`, and ``hess[p][e]``, the second derivative
     of ``exprs[e]`` by ``symbols[j]`` and ``symbols[k]`` for the p-th pair ``j <= k`` in
     row-major order ((0, 0), (0, 1), ..., (1, 1), ...)."""
-    return _derivatives(exprs, symbols, second=True)
+    return _derivatives(exprs, symbols, constants, second=True)
 
 
-def _derivatives(exprs, symbols, second: bool):
-    grads, hess = _cached(tuple(sp.sympify(e) for e in exprs), tuple(symbols), second)
+def _derivatives(exprs, symbols, constants, second: bool):
+    grads, hess = _cached(tuple(sp.sympify(e) for e in exprs), tuple(symbols),
+                          tuple(constants), second)
     return [list(row) for row in grads], [list(row) for row in hess]
 
 
 @functools.lru_cache(maxsize=256)
-def _cached(exprs: tuple, symbols: tuple, second: bool) -> tuple[tuple, tuple]:
+def _cached(exprs: tuple, symbols: tuple, constants: tuple, second: bool
+            ) -> tuple[tuple, tuple]:
     """The derivatives, kept for the process: the same matrix is bounded again under another
     shaping, workspace or design variant."""
     exprs, symbols = list(exprs), list(symbols)
     pairs = _pairs(len(symbols))
-    converted = _convert(exprs, symbols)
+    converted = _convert(exprs, symbols, constants)
     if converted is not None:
         se, E, Z = converted
+        named = [*symbols, *constants]
         try:
             G = [[se.diff(e, z) for e in E] for z in Z]
             H = [[se.diff(g, Z[k]) for g in G[j]] for j, k in pairs] if second else []
-            return (tuple(tuple(_back(row, symbols)) for row in G),
-                    tuple(tuple(_back(row, symbols)) for row in H))
+            return (tuple(tuple(_back(row, named)) for row in G),
+                    tuple(tuple(_back(row, named)) for row in H))
         except (TypeError, ValueError, NotImplementedError, RuntimeError, AttributeError):
             pass
     grads = [[sp.diff(e, z) for e in exprs] for z in symbols]

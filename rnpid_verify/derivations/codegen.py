@@ -19,8 +19,13 @@ never as the rounded double of a Python division).
 
 from __future__ import annotations
 
+import builtins
+import collections
+import contextlib
 import functools
-from collections.abc import Callable, Sequence
+import inspect
+import math
+from collections.abc import Callable, Iterator, Mapping, Sequence
 
 import casadi as ca
 import numpy as np
@@ -198,18 +203,72 @@ def _lambdify(symbols: Sequence[sp.Symbol], exprs: list[sp.Expr], backend: str) 
     same request again (a constant of the same matrix under another shaping, a design
     variant that left a matrix as it was) is answered from a bounded cache of this
     process."""
-    return _compiled(backend, tuple(symbols), tuple(exprs))
-
-
-@functools.lru_cache(maxsize=512)
-def _compiled(backend: str, symbols: tuple, exprs: tuple) -> Callable:
+    key = (backend, tuple(symbols), tuple(exprs))
+    fn = _CACHE.get(key)
+    if fn is not None:
+        _CACHE.move_to_end(key)
+        return fn
     # order "none": terms in SymPy's stored order, not sorted for display (2-3x faster to
     # print; any order of the sum is as exact in arb and as rigorous in intervals)
     printer = _ExactConstantPrinter({"fully_qualified_modules": False, "inline": True,
                                      "order": "none"})
     # docstring_limit 0: no str() of the whole expression for a docstring nobody reads
-    return sp.lambdify(list(symbols), list(exprs), modules=[_BACKENDS[backend]],
-                       printer=printer, cse=_cse, docstring_limit=0)
+    fn = sp.lambdify(list(symbols), list(exprs), modules=[_BACKENDS[backend]],
+                     printer=printer, cse=_cse, docstring_limit=0)
+    if _RECORDINGS and not printer.module_imports:
+        # the source, as lambdify documents it (inspect.getsource), runs in the back end's
+        # namespace alone: what another process needs to rebuild the same function
+        source = inspect.getsource(fn)
+        for recording in _RECORDINGS:
+            recording.append((key, source))
+    _remember(key, fn)
+    return fn
+
+
+# The compiled functions of this process, least recently used first, and the recordings
+# open in it (:func:`recorded`).
+_CACHE: collections.OrderedDict = collections.OrderedDict()
+_CACHE_SIZE = 512
+_RECORDINGS: list[list] = []
+
+
+def _remember(key: tuple, fn: Callable) -> None:
+    _CACHE[key] = fn
+    if len(_CACHE) > _CACHE_SIZE:
+        _CACHE.popitem(last=False)
+
+
+@contextlib.contextmanager
+def recorded() -> Iterator[list[tuple]]:
+    """The functions this process compiles while the block runs, as ``(key, source)``
+    pairs (they pickle): :func:`adopt` makes them compiled functions of another process.
+    A forked child hands its parent what it compiled this way, so that the parent's later
+    work, and the children it forks later, do not compile the same formulas again."""
+    recording: list[tuple] = []
+    _RECORDINGS.append(recording)
+    try:
+        yield recording
+    finally:
+        _RECORDINGS.remove(recording)
+
+
+def adopt(entries: Sequence[tuple]) -> None:
+    """Add functions recorded by :func:`recorded` (in a process with the same back ends) to
+    this process's cache, each under the key it was compiled for: a later request for the
+    same formulas (equal SymPy expressions, same symbols and back end) gets it."""
+    for key, source in entries:
+        if key not in _CACHE:
+            _remember(key, _from_source(key[0], source))
+
+
+def _from_source(backend: str, source: str) -> Callable:
+    """The function of lambdify-generated ``source`` in ``backend``'s namespace, as lambdify
+    builds it (the source was printed by this module from the project's own SymPy trees)."""
+    namespace = dict(_BACKENDS[backend])
+    namespace.update({"builtins": builtins, "range": range})
+    local: dict = {}
+    exec(compile(source, "<lambdifygenerated-adopted>", "exec"), namespace, local)  # noqa: S102
+    return local["_lambdifygenerated"]
 
 
 def _cse(exprs):
@@ -217,31 +276,55 @@ def _cse(exprs):
     return sp.cse(exprs, order="none")
 
 
-def to_numpy(symbols: Sequence[sp.Symbol], exprs, dtype=float) -> Callable[..., np.ndarray]:
+Parameters = Mapping[sp.Symbol, float]
+
+
+def _split(parameters: Parameters | None) -> tuple[tuple[sp.Symbol, ...], tuple[float, ...]]:
+    """The symbols of ``parameters`` and their values: finite floats, each standing for its
+    exact (binary) value in every back end."""
+    if not parameters:
+        return (), ()
+    symbols = tuple(parameters)
+    values = tuple(float(parameters[z]) for z in symbols)
+    if not all(math.isfinite(v) for v in values):
+        raise ValueError(f"parameters must be finite numbers, got {dict(parameters)}")
+    return symbols, values
+
+
+def to_numpy(symbols: Sequence[sp.Symbol], exprs, dtype=float, *,
+             parameters: Parameters | None = None) -> Callable[..., np.ndarray]:
     """Vectorised float evaluation; arguments broadcast as in NumPy.
 
     Returns an array of shape ``shape + broadcast(args).shape`` (a matrix expression gives
     a leading matrix shape). With ``dtype=complex`` the arithmetic is complex, so that
     ``sqrt(-1)`` is ``1j`` rather than NaN (to say why a formula is not real).
+
+    ``parameters``: further symbols of ``exprs`` with fixed values, appended to every call
+    (in every ``to_*`` function). The code is compiled for the symbols, so other values of
+    the same parameters reuse it (a sweep over a gain compiles its formula once).
     """
     flat, shape = _flat(exprs)
-    fn = _lambdify(symbols, flat, "numpy")
+    names, values = _split(parameters)
+    fn = _lambdify(tuple(symbols) + names, flat, "numpy")
+    fixed = [np.asarray(v, dtype=dtype) for v in values]
 
     def evaluate(*args):
         args = [np.asarray(a, dtype=dtype) for a in args]
         bshape = np.broadcast_shapes(*(a.shape for a in args)) if args else ()
-        vals = [np.broadcast_to(np.asarray(v, dtype=dtype), bshape) for v in fn(*args)]
+        vals = [np.broadcast_to(np.asarray(v, dtype=dtype), bshape) for v in fn(*args, *fixed)]
         out = np.stack(vals) if vals else np.zeros((0,) + bshape, dtype=dtype)
         return out.reshape((shape or ()) + bshape)
 
     return evaluate
 
 
-def to_casadi(symbols: Sequence[sp.Symbol], exprs, args: Sequence) -> ca.SX | ca.MX:
+def to_casadi(symbols: Sequence[sp.Symbol], exprs, args: Sequence, *,
+              parameters: Parameters | None = None) -> ca.SX | ca.MX:
     """Build the CasADi expression of ``exprs`` with ``symbols`` replaced by ``args``."""
     flat, shape = _flat(exprs)
-    fn = _lambdify(symbols, flat, "casadi")
-    vals = fn(*args)
+    names, values = _split(parameters)
+    fn = _lambdify(tuple(symbols) + names, flat, "casadi")
+    vals = fn(*args, *(ca.SX(v) for v in values))
     vals = [v if isinstance(v, (ca.SX, ca.MX)) else ca.SX(float(v)) for v in vals]
     if shape is None:
         return vals[0]
@@ -251,25 +334,29 @@ def to_casadi(symbols: Sequence[sp.Symbol], exprs, args: Sequence) -> ca.SX | ca
 
 def casadi_function(name: str, inputs: Sequence[Sequence[sp.Symbol]], exprs,
                     input_names: Sequence[str] | None = None,
-                    output_name: str = "out") -> ca.Function:
+                    output_name: str = "out", *,
+                    parameters: Parameters | None = None) -> ca.Function:
     """A ``casadi.Function`` of vector inputs (one per symbol group) returning ``exprs``."""
     groups = [ca.SX.sym(f"in{k}", len(g)) for k, g in enumerate(inputs)]
     symbols = [s for g in inputs for s in g]
     args = [groups[k][i] for k, g in enumerate(inputs) for i in range(len(g))]
-    out = to_casadi(symbols, exprs, args)
+    out = to_casadi(symbols, exprs, args, parameters=parameters)
     names = list(input_names) if input_names else [f"in{k}" for k in range(len(inputs))]
     return ca.Function(name, groups, [out], names, [output_name])
 
 
-def to_arb(symbols: Sequence[sp.Symbol], exprs) -> Callable[..., list]:
+def to_arb(symbols: Sequence[sp.Symbol], exprs, *,
+           parameters: Parameters | None = None) -> Callable[..., list]:
     """Ball-arithmetic evaluation: arguments are ``flint.arb`` balls, the result is a flat
     list of balls in row-major order, each containing the exact value for every point of
     the argument balls."""
     flat, _ = _flat(exprs)
-    fn = _lambdify(symbols, flat, "arb")
+    names, values = _split(parameters)
+    fn = _lambdify(tuple(symbols) + names, flat, "arb")
+    fixed = [arb(v) for v in values]   # exact: a double is a ball of radius 0
 
     def evaluate(*args):
-        return [v if isinstance(v, arb) else arb(v) for v in fn(*args)]
+        return [v if isinstance(v, arb) else arb(v) for v in fn(*args, *fixed)]
 
     return evaluate
 
@@ -278,25 +365,35 @@ def _check_interval_supported(exprs: list[sp.Expr], proved: bool = False) -> Non
     """Refuse, naming it, any part of a formula that :data:`_INTERVAL_NS` cannot enclose (with
     ``proved``, also any function whose enclosure is not proved:
     :data:`~rnpid_verify.verify.interval.PROVED_FUNCTIONS`)."""
+    error = _interval_support_error(tuple(exprs), proved)
+    if error:
+        raise ValueError(error)
+
+
+@functools.lru_cache(maxsize=512)
+def _interval_support_error(exprs: tuple, proved: bool) -> str | None:
+    # cached with the compiled functions: a search asks for the same formulas again and
+    # the traversal of every node of a Hessian costs more than the lookup of its code
     allowed = tuple(f for f in INTERVAL_FUNCTIONS
                     if not proved or f.__name__ in iv.PROVED_FUNCTIONS)
     for e in exprs:
         for node in sp.preorder_traversal(e):
             if (proved and isinstance(node, sp.Pow)
                     and not (node.exp.is_Rational and node.exp.q in (1, 2))):
-                raise ValueError(f"to_intervals: the power {node} goes through exp and log, "
-                                 "whose enclosures are not proved")
+                return (f"to_intervals: the power {node} goes through exp and log, whose "
+                        "enclosures are not proved")
             if isinstance(node, (sp.Symbol, sp.Rational, sp.Float, sp.Add, sp.Mul, sp.Pow,
                                  allowed)) or node is sp.pi:
                 continue
             kind = "a proved" if proved else "an"
-            raise ValueError(f"to_intervals: {type(node).__name__} ({node}) has no {kind} "
-                             f"interval enclosure; supported are + - * /, powers, sqrt, pi "
-                             f"and {', '.join(f.__name__ for f in allowed)}")
+            return (f"to_intervals: {type(node).__name__} ({node}) has no {kind} interval "
+                    f"enclosure; supported are + - * /, powers, sqrt, pi and "
+                    f"{', '.join(f.__name__ for f in allowed)}")
+    return None
 
 
-def to_intervals(symbols: Sequence[sp.Symbol], exprs, *,
-                 proved: bool = False) -> Callable[..., list]:
+def to_intervals(symbols: Sequence[sp.Symbol], exprs, *, proved: bool = False,
+                 parameters: Parameters | None = None) -> Callable[..., list]:
     """Interval evaluation, vectorised: arguments are
     :class:`~rnpid_verify.verify.interval.Interval` arrays (one per symbol, broadcasting as
     NumPy does, e.g. shape (N,) for N boxes), the result is a flat list (row-major) of
@@ -316,10 +413,12 @@ def to_intervals(symbols: Sequence[sp.Symbol], exprs, *,
     """
     flat, _ = _flat(exprs)
     _check_interval_supported(flat, proved)
-    fn = _lambdify(symbols, flat, "intervals")
+    names, values = _split(parameters)
+    fn = _lambdify(tuple(symbols) + names, flat, "intervals")
+    fixed = [iv.Interval(v) for v in values]   # point intervals: exact
 
     def evaluate(*args):
-        args = [a if isinstance(a, iv.Interval) else iv.Interval(a) for a in args]
+        args = [a if isinstance(a, iv.Interval) else iv.Interval(a) for a in args] + fixed
         shape = np.broadcast_shapes(*(np.shape(x) for a in args for x in (a.lo, a.hi))) \
             if args else ()
         out = []

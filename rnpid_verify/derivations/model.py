@@ -125,6 +125,13 @@ class ArmModel:
             Jhat=casadi_function("Jhat", [q], self.Jhat, ["q"], "Jhat"),
         )
 
+    def memo(self, key, build):
+        """``build()`` once per model and ``key``: for what depends on the model alone (the
+        bound quantities, the solutions of an inverse kinematics)."""
+        if key not in self._cache:
+            self._cache[key] = build()
+        return self._cache[key]
+
     def numpy(self, name: str):
         """A vectorised NumPy function of q (and q̇ for ``C``) for a model matrix."""
         if name not in self._cache:
@@ -154,6 +161,13 @@ class ArmModel:
         grid of starts (deduplicated), optionally only the given elbow branch (sign of
         sin(θ_2 − θ_1) for two links)."""
         x_target = np.asarray(x_target, dtype=float)
+        # every stage asks for the same targets (x_d, x(0)); the search is answered once
+        key = ("inverse_kinematics", tuple(x_target.ravel().tolist()), branch, tol)
+        found = self.memo(key, lambda: self._newton_solutions(x_target, branch, tol))
+        return [z.copy() for z in found]
+
+    def _newton_solutions(self, x_target: np.ndarray, branch: str | None,
+                          tol: float) -> list[np.ndarray]:
         fx, fJ = self.numpy("x"), self.numpy("J")
         grid = np.linspace(-math.pi, math.pi, 9)[:-1]
         starts = np.stack(np.meshgrid(*([grid] * self.n), indexing="ij")).reshape(self.n, -1)

@@ -63,7 +63,12 @@ class Quantities:
 def bound_quantities(model: ArmModel) -> Quantities:
     """The quantities of :class:`Quantities` for ``model``; a printed Ĵ is inverted under the
     time limit of :mod:`.deadline` (raising ``ConfigError`` for
-    ``estimate.jacobian_printed`` past it)."""
+    ``estimate.jacobian_printed`` past it). Derived once per model: they do not depend on
+    the workspace, the gains or q_e."""
+    return model.memo("quantities", lambda: _derived_quantities(model))
+
+
+def _derived_quantities(model: ArmModel) -> Quantities:
     q, n = model.q, model.n
     qe = equilibrium_symbols(n)
     to_e = dict(zip(q, qe))

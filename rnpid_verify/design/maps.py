@@ -130,6 +130,7 @@ class WorkerState:
         self.config, self.model, self.quantities, self.region = config, model, quantities, region
         self.q_e = None if q_e is None else np.asarray(q_e, dtype=float)
         self._shapes: dict = {}
+        self._q33: dict = {}
         v = config.verify
         self.bb = dict(rel_tol=v.relative_tolerance, box_budget=v.box_budget,
                        samples=max(256, 64 * v.multistart), seed=config.simulation.seed)
@@ -178,13 +179,16 @@ class WorkerState:
     def exact33(self, K_p: tuple, K_v: tuple, rho: tuple, a: float, b: float, mu: float,
                 beta: float) -> BBAnswer:
         """inf_Ω λ_min of aP̂ + bŴ − μ̄T̂ − βĜ (β = α²r) at one point."""
-        sh = self.shape(K_v, rho)
-        T = sp.diag(*[exact(x) for x in rho])
-        P, _, _, _ = t1.q33_parts(exact_matrix(np.array(K_p)), sp.zeros(T.rows), T,
-                                  sp.zeros(T.rows))
-        Q = t1.q33_combine(sp.Rational(float(a)) * P, sp.Rational(float(b)) * sh.W, T, sh.G,
-                           sp.Rational(float(mu)), sp.Rational(float(beta)))
-        res = inf_lambda_min(SymmetricMatrixFunction(Q, self.model.q), self.region, **self.bb)
+        key = (K_p, K_v, rho)
+        if key not in self._q33:   # a, b, μ̄ and β stay symbols of one compiled Q
+            sh = self.shape(K_v, rho)
+            T = sp.diag(*[exact(x) for x in rho])
+            P, _, _, _ = t1.q33_parts(exact_matrix(np.array(K_p)), sp.zeros(T.rows), T,
+                                      sp.zeros(T.rows))
+            self._q33[key] = t1.q33_combine(_A * P, _B * sh.W, T, sh.G, _MU, _BETA)
+        values = {_A: a, _B: b, _MU: mu, _BETA: beta}
+        res = inf_lambda_min(SymmetricMatrixFunction(self._q33[key], self.model.q, values),
+                             self.region, **self.bb)
         return BBAnswer(res.lower, float(res.upper), _tuple(res.witness), res.message)
 
     def cond33(self, cfg: Config, mu: ConstantBound) -> ConditionResult:
@@ -192,6 +196,8 @@ class WorkerState:
 
 
 _TASKS = ("mu_bar", "lam_bar", "g_sup", "phi", "exact33", "cond33")
+# The scalars of (33) at one map point (aP̂ + bŴ − μ̄T̂ − βĜ), parameters of its compiled Q.
+_A, _B, _MU, _BETA = sp.symbols("a_33 b_33 mu_33 beta_33", real=True)
 
 
 def _tuple(w) -> tuple[float, ...] | None:

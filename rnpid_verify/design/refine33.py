@@ -34,6 +34,8 @@ from ..verify.rigorous_linalg import lambda_min_lower
 
 __all__ = ["Shape33", "Affine33", "spread_picks", "rayleigh", "ball_rows", "WITNESS_GRID"]
 
+# The t of φ(t) in the compiled Ŵ − tĜ.
+_T = sp.Symbol("t_phi", real=True)
 # Samples of Ω per dimension for witness pairs of (33).
 WITNESS_GRID = {1: 401, 2: 41, 3: 13}
 
@@ -68,6 +70,7 @@ class Shape33:
                                             quantities.Jhat_invT_M_Jhat_inv)
         self.q = q
         self._G_fn = None
+        self._W_minus = None
         self._tri = [(i, j) for i in range(n) for j in range(i + 1)]
         self.W_np, self.G_np = to_numpy(q, self.W), to_numpy(q, self.G)
         self.W_arb = to_arb(q, [self.W[i, j] for i, j in self._tri])
@@ -80,8 +83,11 @@ class Shape33:
         return self._G_fn
 
     def W_minus(self, t: float) -> SymmetricMatrixFunction:
-        """Ŵ − tĜ, for the branch and bound of φ(t)."""
-        return SymmetricMatrixFunction(self.W - sp.Rational(float(t)) * self.G, self.q)
+        """Ŵ − tĜ, for the branch and bound of φ(t) (t a parameter of one compiled
+        function)."""
+        if self._W_minus is None:
+            self._W_minus = self.W - _T * self.G
+        return SymmetricMatrixFunction(self._W_minus, self.q, {_T: float(t)})
 
     def values(self, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Ŵ and Ĝ at the rows of Z, arrays (N, n, n)."""

@@ -279,7 +279,7 @@ class BatchedBound:
     """
 
     def __init__(self, fn: SymmetricMatrixFunction):
-        syms = tuple(fn.symbols)
+        syms, params = tuple(fn.symbols), fn.parameters
         entries, grads, hess = fn.derivatives
         n, d = fn.size, len(syms)
         self._n, self._d = n, d
@@ -292,15 +292,17 @@ class BatchedBound:
         self._nz_entries = [e for e in range(m) if entries[e] != 0]
         values = [entries[e] for e in self._nz_entries]
         if not self._taylor:  # (the Taylor forms evaluate the entries themselves)
-            self._values = to_intervals(syms, values, proved=True)
+            self._values = to_intervals(syms, values, proved=True, parameters=params)
         else:
             self._nz_grad = [(k, e) for k in range(d) for e in range(m) if grads[k][e] != 0]
             self._nz_hess = [(p, e) for p in range(len(self._pairs)) for e in range(m)
                              if hess[p][e] != 0]
             self._at_point = to_intervals(
-                syms, values + [grads[k][e] for k, e in self._nz_grad], proved=True)
+                syms, values + [grads[k][e] for k, e in self._nz_grad], proved=True,
+                parameters=params)
             self._at_box = to_intervals(
-                syms, values + [hess[p][e] for p, e in self._nz_hess], proved=True)
+                syms, values + [hess[p][e] for p, e in self._nz_hess], proved=True,
+                parameters=params)
         self._embedding = _embedding_blocks(entries, n)
         self._choices = (np.array(list(itertools.product((0, 1), repeat=d)), dtype=bool)
                          if 2**d <= _MAX_TAYLOR_VERTICES else None)

@@ -629,13 +629,14 @@ def _reduced_bound(fn: SymmetricMatrixFunction, region: Region, sign: int,
     a direction; None when it is not (or Ω's image is empty)."""
     from .invariance import reduction_of
 
-    red = reduction_of(fn.matrix, fn.symbols)
+    params = fn.parameters
+    red = reduction_of(fn.matrix, fn.symbols, tuple(params))
     if red is None:
         return None
     image = red.image_box(region)
     if image is None:
         return None
-    reduced = SymmetricMatrixFunction(red.reduce(fn.matrix), red.kept)
+    reduced = SymmetricMatrixFunction(red.reduce(fn.matrix), red.kept, params)
     sub = Region(image, red.kept)
     opts = {k: v for k, v in options.items() if k != "upper_cap"}
     if sign > 0:

@@ -515,8 +515,9 @@ def _pd_over_region(Q: sp.Matrix, mu_sym, mu_up: float, mu_lo, q, region: Region
                     config: Config, slopes: Sequence[float] | None, what: str
                     ) -> ConditionResult:
     v = config.verify
-    Q_up = Q.subs(mu_sym, sp.Rational(mu_up))
-    fn = SymmetricMatrixFunction(Q_up, q)
+    # μ̄ stays a symbol of the compiled code: another μ̄ (another workspace, a design
+    # variant) evaluates the same functions
+    fn = SymmetricMatrixFunction(Q, q, {mu_sym: mu_up})
     # The sign of the infimum decides (33); its size is reported to a looser tolerance.
     res = inf_lambda_min(fn, region, rel_tol=max(v.relative_tolerance, CONDITION_TOLERANCE),
                          box_budget=v.box_budget, samples=max(256, 64 * v.multistart),
@@ -536,9 +537,8 @@ def _pd_over_region(Q: sp.Matrix, mu_sym, mu_up: float, mu_lo, q, region: Region
     wq = [float(x) for x in res.witness]
     if not proved and mu_lo is not None and math.isfinite(mu_lo):
         # With the attained μ̄, is Q still indefinite at the witness? (ball arithmetic)
-        Q_lo = Q.subs(mu_sym, sp.Rational(mu_lo))
-        k = Q_lo.shape[0]
-        at = to_arb(q, Q_lo)(*point_balls(res.witness))
+        k = Q.shape[0]
+        at = to_arb(q, Q, parameters={mu_sym: mu_lo})(*point_balls(res.witness))
         refuted = not_positive_definite(arb_mat(k, k, at)) and region.contains_point(res.witness)
     margin = res.lower if res.lower is not None else None
     detail = (f"{what}. inf over Ω of λ_min of the symmetric part with μ̄ ≤ {mu_up:.6g}: "

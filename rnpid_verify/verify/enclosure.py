@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -143,6 +143,10 @@ class SymmetricMatrixFunction:
         accepted as 1x1.
     symbols : sequence of sympy.Symbol
         The variables ``z``; boxes given to the methods are in this order.
+    parameters : mapping of sympy.Symbol to float, optional
+        Further symbols of ``S`` held at fixed values (each exactly its float): a gain, μ̄,
+        a sweep variable. The code is compiled, and ``S`` differentiated, for the symbol,
+        so the function of another value of the same parameters costs no SymPy work.
 
     Notes
     -----
@@ -153,12 +157,14 @@ class SymmetricMatrixFunction:
     only the naive ball bound is used.
     """
 
-    def __init__(self, S, symbols: Sequence[sp.Symbol]):
+    def __init__(self, S, symbols: Sequence[sp.Symbol],
+                 parameters: Mapping[sp.Symbol, float] | None = None):
         S = sp.Matrix(S) if not isinstance(S, sp.Expr) else sp.Matrix([[S]])
         syms = tuple(symbols)
+        params = dict(parameters or {})
         if S.rows != S.cols or S.rows == 0:
             raise ValueError(f"SymmetricMatrixFunction: S must be square, got {S.shape}")
-        extra = S.free_symbols - set(syms)
+        extra = S.free_symbols - set(syms) - set(params)
         if extra:
             raise ValueError(f"SymmetricMatrixFunction: S uses unknown symbols "
                              f"{sorted(map(str, extra))}")
@@ -166,6 +172,7 @@ class SymmetricMatrixFunction:
         n, d = S.rows, len(syms)
         self._S = S
         self._symbols = syms
+        self._parameters = params
         self._n, self._d = n, d
         tri = [(i, j) for i in range(n) for j in range(i + 1)]
         index = {p: k for k, p in enumerate(tri)}
@@ -174,12 +181,12 @@ class SymmetricMatrixFunction:
         entries = [S[i, j] for i, j in tri]
         self._m = len(entries)
         self._taylor = not any(e.has(*_NON_SMOOTH) for e in entries)
-        self._np = to_numpy(syms, S)
-        self._arb_values = to_arb(syms, entries)
+        self._np = to_numpy(syms, S, parameters=params)
+        self._arb_values = to_arb(syms, entries, parameters=params)
         self._pairs = [(j, k) for j in range(d) for k in range(j, d)]
         self._entries, self._grads, self._hess = entries, None, None
         if self._taylor:
-            self._grads, self._hess = gradients_and_hessians(entries, syms)
+            self._grads, self._hess = gradients_and_hessians(entries, syms, tuple(params))
         # Compiled on first use: a search bounds its boxes either here (ball arithmetic) or
         # in the batched bound, and refines locally (CasADi) only when asked to.
         self._arb_taylor: tuple | None = None
@@ -189,13 +196,18 @@ class SymmetricMatrixFunction:
     # ------------------------------------------------------------------ properties
     @property
     def matrix(self) -> sp.Matrix:
-        """The SymPy matrix ``S``."""
+        """The SymPy matrix ``S`` (with the :attr:`parameters` as symbols)."""
         return self._S
 
     @property
     def symbols(self) -> tuple[sp.Symbol, ...]:
         """The variables ``z``."""
         return self._symbols
+
+    @property
+    def parameters(self) -> dict[sp.Symbol, float]:
+        """The other symbols of :attr:`matrix` and their values."""
+        return dict(self._parameters)
 
     @property
     def size(self) -> int:
@@ -212,17 +224,19 @@ class SymmetricMatrixFunction:
         """CasADi function ``S(z)`` (input ``z`` of length d, output n x n)."""
         if self._casadi is None:
             self._casadi = casadi_function("S", [self._symbols], self._S, input_names=["z"],
-                                           output_name="S")
+                                           output_name="S", parameters=self._parameters)
         return self._casadi
 
     def _arb_forms(self) -> tuple[Callable, Callable]:
         """The ball evaluations of the Taylor form: entries and gradients at a point,
         entries and Hessians over a box."""
         if self._arb_taylor is None:
-            syms, entries = self._symbols, self._entries
+            syms, entries, params = self._symbols, self._entries, self._parameters
             self._arb_taylor = (
-                to_arb(syms, entries + [g for gk in self._grads for g in gk]),
-                to_arb(syms, entries + [h for hk in self._hess for h in hk]))
+                to_arb(syms, entries + [g for gk in self._grads for g in gk],
+                       parameters=params),
+                to_arb(syms, entries + [h for hk in self._hess for h in hk],
+                       parameters=params))
         return self._arb_taylor
 
     @property

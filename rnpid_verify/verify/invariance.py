@@ -37,6 +37,7 @@ the same characteristic polynomial and the same eigenvalues. Anything else in th
 
 from __future__ import annotations
 
+import functools
 import itertools
 from dataclasses import dataclass
 
@@ -66,15 +67,16 @@ def _constant_along(entries, symbols, v) -> bool:
     return all(_S not in sp.sympify(e).xreplace(shift).free_symbols for e in entries)
 
 
-def invariant_direction(S: sp.Matrix, symbols) -> tuple[int, ...] | None:
+def invariant_direction(S: sp.Matrix, symbols, constants=()) -> tuple[int, ...] | None:
     """An integer direction v with S(z + s·v) ≡ S(z), proved by exact substitution, or None.
 
     Directions tried, in order: the coordinate axes, e_j ± e_k, and (for three or more
-    coordinates) the all-ones vector. A constant S (every direction) is not reduced."""
+    coordinates) the all-ones vector. An S constant in z (every direction; ``constants``
+    are not variables) is not reduced."""
     symbols = tuple(symbols)
     d = len(symbols)
     entries = list(sp.Matrix(S))
-    if d < 2 or all(not sp.sympify(e).free_symbols for e in entries):
+    if d < 2 or all(not sp.sympify(e).free_symbols - set(constants) for e in entries):
         return None
     for v in _candidates(d):
         if _constant_along(entries, symbols, v):
@@ -114,8 +116,8 @@ class _TrigFractions:
     sines S_x and cosines C_x (numbers sin c, cos c get their own pair), with the relations
     S_x² + C_x² − 1; ``None`` from :meth:`convert` when an expression is not of that kind."""
 
-    def __init__(self, symbols: tuple[sp.Symbol, ...]):
-        self.symbols = symbols
+    def __init__(self, symbols: tuple[sp.Symbol, ...], constants: tuple[sp.Symbol, ...] = ()):
+        self.symbols, self.constants = symbols, constants
         self.pairs = {z: (sp.Dummy(f"S_{z}"), sp.Dummy(f"C_{z}")) for z in symbols}
 
     def convert(self, exprs: list[sp.Expr]):
@@ -131,7 +133,7 @@ class _TrigFractions:
             for f in e.atoms(sp.sin, sp.cos):
                 a = f.args[0]
                 if a.free_symbols:
-                    if a not in self.pairs:   # sin(q/2), sin(q₁q₂): not an angle sum
+                    if a not in self.pairs:   # sin(q/2), sin(q₁q₂), sin(μ): not an angle sum
                         return None
                 elif a not in pairs:
                     pairs[a] = (sp.Dummy("S_c"), sp.Dummy("C_c"))
@@ -139,7 +141,9 @@ class _TrigFractions:
             rep[sp.sin(a)] = S_a
             rep[sp.cos(a)] = C_a
         exprs = [e.xreplace(rep) for e in exprs]
-        gens = [*self.symbols] + [g for pair in pairs.values() for g in pair]
+        # a constant (a parameter of S) is one more indeterminate: an identity in it holds
+        # for each of its values
+        gens = [*self.symbols, *self.constants] + [g for pair in pairs.values() for g in pair]
         try:
             K, *_ = field(gens, sp.QQ, lex)
             values = [K.from_expr(e) for e in exprs]
@@ -161,16 +165,18 @@ class _TrigFractions:
         return (D * dN - N * dD).rem(self.relations) == 0
 
 
-def spectrally_invariant_direction(S: sp.Matrix, symbols) -> tuple[int, ...] | None:
+def spectrally_invariant_direction(S: sp.Matrix, symbols, constants=()
+                                   ) -> tuple[int, ...] | None:
     """An integer direction v along which the spectrum of S is proved constant (see the
-    module docstring), or None. The candidates are those of :func:`invariant_direction`;
-    matrices whose spectrum needs a characteristic polynomial of degree above
-    :data:`MAX_DEGREE` are not tried."""
+    module docstring), or None; ``constants``: other symbols of S (parameters), for every
+    value of which the proof holds. The candidates are those of
+    :func:`invariant_direction`; matrices whose spectrum needs a characteristic polynomial
+    of degree above :data:`MAX_DEGREE` are not tried."""
     symbols = tuple(symbols)
     S = _spectrum_matrix(sp.Matrix(S))
-    if len(symbols) < 2 or not S.free_symbols or S.rows > MAX_DEGREE:
+    if len(symbols) < 2 or not S.free_symbols - set(constants) or S.rows > MAX_DEGREE:
         return None
-    algebra = _TrigFractions(symbols)
+    algebra = _TrigFractions(symbols, tuple(constants))
     coefficients = algebra.convert(_characteristic_coefficients(S))
     if coefficients is None:
         return None
@@ -219,12 +225,20 @@ class Reduction:
         return Box(np.array(lo, dtype=float), np.array(hi, dtype=float))
 
 
-def reduction_of(S: sp.Matrix, symbols) -> Reduction | None:
+def reduction_of(S: sp.Matrix, symbols, constants=()) -> Reduction | None:
     """The :class:`Reduction` of S along its first proved invariant direction (the matrix
-    itself, else its spectrum), or None."""
-    v, spectral = invariant_direction(S, symbols), False
+    itself, else its spectrum), or None; ``constants``: other symbols of S (parameters).
+    Proved once per matrix in a process (the same S is bounded again for other values of
+    its parameters, other workspaces and designs)."""
+    return _reduction_of(sp.ImmutableMatrix(S), tuple(symbols), tuple(constants))
+
+
+@functools.lru_cache(maxsize=256)
+def _reduction_of(S: sp.ImmutableMatrix, symbols: tuple, constants: tuple
+                  ) -> Reduction | None:
+    v, spectral = invariant_direction(S, symbols, constants), False
     if v is None:
-        v, spectral = spectrally_invariant_direction(S, symbols), True
+        v, spectral = spectrally_invariant_direction(S, symbols, constants), True
     if v is None:
         return None
     k = max(j for j, vj in enumerate(v) if vj)   # eliminate the last moving coordinate

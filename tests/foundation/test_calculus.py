@@ -81,3 +81,17 @@ def test_hessian_pairs_are_in_row_major_order():
     e = q1**3 * q2**2
     _, hess = gradients_and_hessians([e], (q1, q2))
     assert [h[0] for h in hess] == [6 * q1 * q2**2, 6 * q1**2 * q2, 2 * q1**3]
+
+
+def test_a_constant_is_kept_through_symengine(monkeypatch):
+    """Derivatives of an expression with a parameter μ (a constant of the differentiation)
+    are SymPy's, with μ (and its assumptions) restored, and SymPy's diff is not needed."""
+    mu = sp.Symbol("mu", positive=True)
+    expr = mu * sp.sin(q1) / (2 + sp.cos(q1 - q2)) + mu**2 * q2
+    ref = [[sp.diff(expr, z)] for z in (q1, q2)]
+    monkeypatch.setattr(calculus.sp, "diff", lambda *a, **k: (_ for _ in ()).throw(
+        AssertionError("sympy.diff called")))
+    grads, hess = gradients_and_hessians([expr], (q1, q2), (mu,))
+    assert len(hess) == 3
+    for row, want in zip(grads, ref):
+        assert sp.simplify(row[0] - want[0]) == 0 and mu in row[0].free_symbols

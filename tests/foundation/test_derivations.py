@@ -133,3 +133,20 @@ def test_inverse_kinematics_of_paper_x0(paper_model):
     got = sorted(tuple(np.round(s, 9)) for s in sols)
     assert got == [(0.0, 0.3), (0.3, 0.0)]
     assert [paper_model.elbow_branch(s) for s in sols] == ["positive", "negative"]
+
+
+def test_inverse_kinematics_is_solved_once_and_hands_out_copies(paper_model):
+    # the memo must not let a caller's edit reach the next caller
+    x = [0.8 * np.sin(0.3), 0.8 * (np.cos(0.3) + 1)]
+    first = paper_model.inverse_kinematics(x)
+    first[0][:] = 99.0
+    again = paper_model.inverse_kinematics(x)
+    assert sorted(tuple(np.round(s, 9)) for s in again) == [(0.0, 0.3), (0.3, 0.0)]
+    assert [tuple(s) for s in paper_model._newton_solutions(np.asarray(x), None, 1e-12)] \
+        == [tuple(s) for s in again]
+
+
+def test_bound_quantities_are_derived_once_per_model(paper_model):
+    from rnpid_verify.derivations.quantities import bound_quantities
+
+    assert bound_quantities(paper_model) is bound_quantities(paper_model)

@@ -110,3 +110,24 @@ def test_leaving_the_block_stops_the_background_child():
             raise KeyboardInterrupt
         assert not child.is_running() or child.status() == psutil.STATUS_ZOMBIE
     ''')
+
+
+def test_what_a_forked_child_compiles_comes_back_to_this_process():
+    """The formulas compiled in a child are adopted here: compiling them again afterwards
+    (here, or in a later child) is a cache hit, not a new lambdify."""
+    run('''
+        import sympy as sp
+        from rnpid_verify.derivations import codegen
+
+        x = sp.Symbol("x", real=True)
+        exprs = [sp.sin(x) * k + x**k for k in range(4)]
+        values = forked_map(lambda k: float(codegen.to_numpy((x,), exprs[k])(0.5)), 4, 2)
+        calls = []
+        real = sp.lambdify
+        sp.lambdify = lambda *a, **kw: calls.append(1) or real(*a, **kw)
+        assert [float(codegen.to_numpy((x,), e)(0.5)) for e in exprs] == values
+        assert calls == []
+        # and the children forked later inherit them
+        assert forked_map(lambda k: (codegen.to_numpy((x,), exprs[k]), len(calls))[1],
+                          4, 2) == [0] * 4
+    ''')

@@ -201,3 +201,54 @@ def test_larger_characteristic_polynomials_are_not_attempted():
     A = sp.Matrix.vstack(_absolute_angle_jacobian(), sp.Matrix([[0, 0]]))   # 3 × 2
     E = sp.Matrix(sp.BlockMatrix([[sp.zeros(3), A], [A.T, sp.zeros(2)]]))
     assert spectrally_invariant_direction(E, (q1, q2)) == (1, 1)
+
+
+def test_a_parameter_is_an_indeterminate_of_the_spectral_proof():
+    """R(q₁)diag(μ, 1 + (q₁ − q₂)²)R(q₁)ᵀ... turns along (1, 1) with its spectrum fixed for
+    every μ; with μ·sin q₁ in it, no value of μ makes the proof go through."""
+    mu = sp.Symbol("mu", real=True)
+    u = q1 - q2
+    A = sp.Matrix([[mu + sp.cos(u), sp.sin(u) / 4], [sp.sin(u) / 4, 1 - u ** 2 / 8]])
+    S = (_rotation(q1) * A * _rotation(q1).T).applyfunc(sp.expand)
+    assert spectrally_invariant_direction(S, (q1, q2)) is None   # μ unknown: not an angle
+    assert spectrally_invariant_direction(S, (q1, q2), (mu,)) == (1, 1)
+    assert reduction_of(S, (q1, q2), (mu,)).direction == (1, 1)
+    assert spectrally_invariant_direction(S + sp.diag(mu * sp.sin(q1), 0), (q1, q2),
+                                          (mu,)) is None
+    f = sp.lambdify((q1, q2, mu), S)
+    for m in (-2.0, 0.5, 3.0):   # the proof's claim, at values of μ
+        z = np.array([0.4, -0.3])
+        e0 = np.linalg.eigvalsh(np.array(f(*z, m), float))
+        e1 = np.linalg.eigvalsh(np.array(f(*(z + 0.9), m), float))
+        assert np.allclose(e0, e1, rtol=1e-12)
+
+
+def test_a_search_with_parameters_is_the_search_with_their_values():
+    """sup λ_max of the valley with a parameter μ equals the search on the matrix with μ
+    substituted (both rigorous, each dominating a dense sample), and a second value of μ
+    compiles nothing new."""
+    from rnpid_verify.verify.enclosure import SymmetricMatrixFunction as SMF
+
+    mu = sp.Symbol("mu", real=True)
+    S = _rotated_valley() + mu * sp.diag(sp.cos(q2) ** 2, 1)
+    region = Region(Box(np.array([0.2, -1.0]), np.array([1.5, 1.0])), (q1, q2))
+    grid = np.stack(np.meshgrid(np.linspace(0.2, 1.5, 60), np.linspace(-1, 1, 60)),
+                    -1).reshape(-1, 2)
+    results = {}
+    for m in (0.75, -0.5):
+        with_param = bb.sup_lambda_max(SMF(S, (q1, q2), {mu: m}), region, rel_tol=1e-4)
+        plain_fn = SMF(S.subs(mu, sp.Rational(m)), (q1, q2))
+        plain = bb.sup_lambda_max(plain_fn, region, rel_tol=1e-4)
+        dense = float(np.max(plain_fn.lambda_max_values(grid)))
+        assert with_param.upper >= dense and plain.upper >= dense
+        assert with_param.upper == pytest.approx(plain.upper, rel=2e-4)
+        assert with_param.lower == pytest.approx(plain.lower, rel=1e-9)
+        results[m] = with_param
+    calls = []
+    real = sp.lambdify
+    try:
+        sp.lambdify = lambda *a, **kw: calls.append(1) or real(*a, **kw)
+        again = bb.sup_lambda_max(SMF(S, (q1, q2), {mu: 2.0}), region, rel_tol=1e-4)
+    finally:
+        sp.lambdify = real
+    assert calls == [] and again.upper > results[0.75].upper
