@@ -143,7 +143,8 @@ def _design(config: Config, model: ArmModel, ver: Verification, context, checks,
     full rigour."""
     from .certificate import Fix
     from .design import synthesize_gains, tune_eps_I
-    from .design.fixes import condition_fixes
+    from .design.fixes import FixSearch, condition_fixes
+    from .scaleout import ForkedExecutor
     from .design.remedies import remedies
     from .design.sensitivity import sensitivity, workspace_fix
     from .theorem1 import spec
@@ -152,7 +153,9 @@ def _design(config: Config, model: ArmModel, ver: Verification, context, checks,
         progress("design", 1.0, "skipped: Assumption 1 does not hold, so no constants")
         return DesignAnswers(list(ver.conditions), remedies_note="not searched: Assumption 1 "
                              "is not established")
-    conditions = condition_fixes(context, ver.conditions,
+    # the sweeps' per-value suprema in forked children: they read the map context's
+    # compiled functions as they are here
+    conditions = condition_fixes(context, ver.conditions, FixSearch(executor=ForkedExecutor()),
                                  progress=lambda f, m: progress("design", 0.4 * f, m))
     progress("design", 0.4, "sensitivity: Ω shrunk about q_e, the limit Ω → {q_e}, and p")
     sens = sensitivity(config, model, ver, checks,

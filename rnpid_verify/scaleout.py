@@ -70,7 +70,8 @@ import numpy as np
 
 from .errors import SchedulerUnreachable
 
-__all__ = ["Executor", "SerialExecutor", "LocalExecutor", "DaskExecutor", "Progress",
+__all__ = ["Executor", "SerialExecutor", "LocalExecutor", "ForkedExecutor", "DaskExecutor",
+           "Progress",
            "SchedulerUnreachable", "check_scheduler", "parse_scheduler_address",
            "init_worker_process", "NO_WORKER_TIMEOUT", "PARENT_POLL_SECONDS", "task_seed",
            "process_cache", "seed_process_cache", "config_key", "clear_process_cache",
@@ -283,6 +284,30 @@ class SerialExecutor(Executor):
 
     def __repr__(self) -> str:
         return "SerialExecutor()"
+
+
+class ForkedExecutor(Executor):
+    """Each :meth:`map` in children forked for it (:func:`forked_map`): its tasks see this
+    process as it is at the call (its caches, what earlier maps compiled), nothing is
+    pickled but the arguments and results, and no pool outlives the call. For sweeps whose
+    tasks read state built here (a map context's process cache)."""
+
+    def __init__(self, max_workers: int | None = None):
+        if max_workers is not None and int(max_workers) < 1:
+            raise ValueError(f"ForkedExecutor: max_workers must be >= 1, got {max_workers}")
+        self._max_workers = int(max_workers) if max_workers else _available_cores()
+
+    @property
+    def workers(self) -> int:
+        return self._max_workers
+
+    def map(self, fn, tasks, *, progress=None):
+        tasks = _check_tasks(fn, tasks)
+        return forked_map(lambda k: fn(*tasks[k]), len(tasks), self._max_workers,
+                          progress=progress)
+
+    def __repr__(self) -> str:
+        return f"ForkedExecutor({self._max_workers})"
 
 
 def _available_cores() -> int:

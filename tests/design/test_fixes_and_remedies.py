@@ -146,3 +146,25 @@ def test_every_remedy_is_certified_when_run(violated):
         cfg = apply_changes(violated.config, r["changes"])
         v = verify(cfg, violated.model, list(violated.verification.model_checks))
         assert v.verdict is Verdict.CERTIFIED, r["changes"]
+
+
+@pytest.mark.parametrize("param", ["K_p", "eps"])
+def test_fix_sweeps_in_forked_children_are_the_serial_sweeps(violated, param):
+    """The run sweeps in forked children (ForkedExecutor); a sweep there decides every point
+    as the same sweep in this process does (φ(t) of (33) for K_p, μ̄ per value for ε)."""
+    import dataclasses
+
+    import numpy as np
+
+    from rnpid_verify.design.fixes import FixSearch, _scan
+    from rnpid_verify.scaleout import ForkedExecutor, SerialExecutor
+
+    sweeps = []
+    for executor in (SerialExecutor(), ForkedExecutor(2)):
+        ctx = dataclasses.replace(violated.context, cache={})   # nothing computed yet
+        sweeps.append(_scan(ctx, param, FixSearch(executor=executor))[1])
+    (serial, forked) = sweeps
+    assert np.array_equal(serial.values, forked.values)
+    assert serial.statuses.keys() == forked.statuses.keys() and serial.statuses
+    for cid in serial.statuses:
+        assert np.array_equal(serial.statuses[cid], forked.statuses[cid]), cid
