@@ -308,6 +308,7 @@ def with_stability(result: RunResult, *, progress: Progress = _quiet,
     cores). Theorem 1's verdict is unchanged; ``stability.enabled = false`` skips it."""
     if not result.config.stability.enabled:
         return result
+    from .scaleout import ForkedExecutor
     from .stability import analyse
 
     t0 = time.perf_counter()
@@ -317,9 +318,10 @@ def with_stability(result: RunResult, *, progress: Progress = _quiet,
             closed_loop = analyse(result.config, result.model, result.verification,
                                   executor=executor, progress=say)
     else:
-        # the basin's few hundred short runs take about a second here, less than starting
-        # a pool of workers that each rebuild the model
-        closed_loop = analyse(result.config, result.model, result.verification, progress=say)
+        # the basin's few hundred short runs in forked children, which inherit the model
+        # and its compiled closed loop (spawned workers would each build them again)
+        closed_loop = analyse(result.config, result.model, result.verification,
+                              executor=ForkedExecutor(), progress=say)
     timings = result.timings | {"stability": time.perf_counter() - t0}
     return _assembled(dataclasses.replace(result, stability=closed_loop, timings=timings))
 

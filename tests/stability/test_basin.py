@@ -259,3 +259,15 @@ def test_the_map_is_the_same_in_a_pool_and_on_dask(certified, certified_map,
         assert other.values == certified_map[0].values
         for a, b in zip(_arrays(other), here):
             np.testing.assert_array_equal(a, b)
+
+
+def test_the_map_is_the_same_in_forked_children(certified, certified_map):
+    """The run's executor (forked children that inherit the model and its closed loop):
+    the 5 × 5 map bit for bit as computed in this process."""
+    from rnpid_verify.scaleout import ForkedExecutor
+
+    config, model, region, q_e, mirror = certified
+    forked = basin_map(config, model, region, [q_e, mirror], executor=ForkedExecutor(2))
+    assert forked.values == certified_map[0].values
+    for a, b in zip(_arrays(forked), _arrays(certified_map[0])):
+        np.testing.assert_array_equal(a, b)
