@@ -197,7 +197,7 @@ def _maps(context, scheduler: str | None, progress: Progress) -> list:
     if not context.ready:
         progress("maps", 1.0, "skipped: Assumption 1 does not hold, so no constants to map")
         return []
-    with _executor(scheduler) as executor:
+    with _executor(scheduler, forked=True) as executor:
         maps = default_maps(context, executor=executor, resolution=context.config.maps.resolution,
                             progress=lambda f, m: progress("maps", f, m))
     progress("maps", 1.0, f"{len(maps)} maps")
@@ -208,14 +208,16 @@ def _maps(context, scheduler: str | None, progress: Progress) -> list:
 SCHEDULER_TIMEOUT = 30.0
 
 
-def _executor(scheduler: str | None):
+def _executor(scheduler: str | None, forked: bool = False):
     """The sweep executor: the Dask cluster at ``scheduler`` (falling back to this machine,
-    with a logged warning, when it has no workers) or this machine's cores."""
-    from .scaleout import Executor
+    with a logged warning, when it has no workers) or this machine's cores (``forked``:
+    children forked per sweep, which inherit this process's state, for tasks that read
+    it)."""
+    from .scaleout import Executor, ForkedExecutor
 
     if scheduler:
         return Executor.from_address(scheduler, timeout=SCHEDULER_TIMEOUT)
-    return Executor.local()
+    return ForkedExecutor() if forked else Executor.local()
 
 
 def _campaign(config: Config, scheduler: str | None, progress: Progress):

@@ -131,3 +131,29 @@ def test_what_a_forked_child_compiles_comes_back_to_this_process():
         assert forked_map(lambda k: (codegen.to_numpy((x,), exprs[k]), len(calls))[1],
                           4, 2) == [0] * 4
     ''')
+
+
+def test_the_default_maps_in_forked_children_are_the_maps_computed_here():
+    """The run computes its maps with a ForkedExecutor (children inherit the map context):
+    every status, margin, p_max and binding condition as computed in this process."""
+    run('''
+        import dataclasses
+        import numpy as np
+        from rnpid_verify import scaleout
+        from rnpid_verify.config import load_config
+        from rnpid_verify.design import MapContext, default_maps
+        from rnpid_verify.scaleout import ForkedExecutor, SerialExecutor
+
+        ctx = MapContext.build(load_config("examples/certified_two_link.toml"))
+        assert scaleout._may_fork()
+        maps = [default_maps(dataclasses.replace(ctx, cache={}), executor=ex, resolution=9)
+                for ex in (SerialExecutor(), ForkedExecutor(2))]
+        assert len(maps[0]) == len(maps[1]) >= 2
+        for a, b in zip(*maps):
+            assert a.statuses.keys() == b.statuses.keys() and a.statuses
+            for lab in a.statuses:
+                np.testing.assert_array_equal(a.statuses[lab], b.statuses[lab])
+                np.testing.assert_array_equal(a.margins[lab], b.margins[lab])
+            np.testing.assert_array_equal(a.p_max, b.p_max)
+            np.testing.assert_array_equal(a.binding, b.binding)
+    ''')
