@@ -22,6 +22,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -119,11 +120,13 @@ def certify(config: ConfigSource, *, design: bool = True, config_text: str | Non
                stability=False, config_text=config_text, progress=progress).certificate
 
 
-def report(result: RunResult, *, pdf: bool | None = None) -> ReportFiles:
+def report(result: RunResult, *, pdf: bool | None = None,
+           meanwhile: Callable[[], None] | None = None) -> ReportFiles:
     """The report of ``result``: a :class:`~rnpid_verify.reports.ReportFiles` with the
     self-contained HTML, the PDF bytes (``pdf``: default ``report.pdf`` of the config; None
     with ``pdf_message`` when WeasyPrint cannot make it) and the figure files. It renders
-    what the run holds and leaves out what a stage that did not run would have added."""
+    what the run holds and leaves out what a stage that did not run would have added.
+    ``meanwhile()`` runs here while the PDF is laid out (in a forked child)."""
     from .reports import ReportBundle, build_report  # matplotlib: loaded for a report only
 
     bundle = ReportBundle(config=result.config, config_text=result.config_text,
@@ -132,7 +135,7 @@ def report(result: RunResult, *, pdf: bool | None = None) -> ReportFiles:
                           claims=result.claims, maps=result.maps, synthesis=result.synthesis,
                           tuning=result.tuning, audit=result.audit, timings=result.timings,
                           stability=result.stability)
-    return build_report(bundle, pdf=pdf)
+    return build_report(bundle, pdf=pdf, meanwhile=meanwhile)
 
 
 def _quiet(stage: str, fraction: float, message: str) -> None:

@@ -156,12 +156,13 @@ def _write_maps(out_dir: Path, result) -> None:
                  json.dumps(jsonable(summaries), indent=2, ensure_ascii=False, allow_nan=False))
 
 
-def _write_report(out_dir: Path, result, progress):
-    """report.html, report.pdf (when the backend is there) and the figure files."""
+def _write_report(out_dir: Path, result, progress, meanwhile):
+    """report.html, report.pdf (when the backend is there) and the figure files;
+    ``meanwhile()`` runs while the PDF is laid out."""
     from .api import report
 
     progress("report", 0.0, "figures, HTML and PDF")
-    files = report(result)
+    files = report(result, meanwhile=meanwhile)
     for name, data in files.figures.items():
         atomic_write(out_dir / layout.FIGURES / name, data)
     if result.config.report.html:
@@ -274,11 +275,17 @@ def _main(args, state: dict) -> int:
             cert = result.certificate
             payload = cert.to_json_text()
             staging = folder.staging
-            _write_simulations(staging, result)
-            _write_maps(staging, result)
-            write_stability(staging, result)
-            report = (_write_report(staging, result, _printer(args.quiet))
-                      if not args.no_report else None)
+
+            def write_data() -> None:
+                _write_simulations(staging, result)
+                _write_maps(staging, result)
+                write_stability(staging, result)
+
+            if args.no_report:
+                write_data()
+                report = None
+            else:   # the data files are written while the PDF is laid out
+                report = _write_report(staging, result, _printer(args.quiet), write_data)
             atomic_write(staging / layout.CERTIFICATE, payload)
             folder.commit({"config_sha256": config_sha256(text),
                            "verdict": cert.verdict.value})

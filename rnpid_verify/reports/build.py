@@ -19,7 +19,7 @@ from .. import explain
 from ..design.axes import basis
 from ..design.remedies import apply_changes
 from ..errors import ConfigError
-from ..scaleout import forked_map
+from ..scaleout import forked_map, in_background
 from .bundle import ReportBundle
 from .context import (
     SECTIONS,
@@ -346,11 +346,15 @@ def _basin_figure(bundle, ws, figs: _Figures) -> dict[str, Any] | None:
                     "basin map of the closed loop over the workspace")
 
 
-def build_report(bundle: ReportBundle, *, pdf: bool | None = None) -> ReportFiles:
+def build_report(bundle: ReportBundle, *, pdf: bool | None = None,
+                 meanwhile: Callable[[], None] | None = None) -> ReportFiles:
     """Render the report of ``bundle``.
 
     ``pdf``: make the PDF (default: ``bundle.config.report.pdf``). Returns the HTML text, the
-    PDF bytes (or None with a message) and the figure files.
+    PDF bytes (or None with a message) and the figure files. ``meanwhile()`` (the caller's
+    other work, e.g. writing the run's data files) runs while WeasyPrint lays out the PDF
+    in a forked child, which leaves the second core idle otherwise; an exception it raises
+    stops the child and is raised here.
     """
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
@@ -409,11 +413,16 @@ def build_report(bundle: ReportBundle, *, pdf: bool | None = None) -> ReportFile
     if want_pdf:
         from .pdf import html_to_pdf
 
-        t2 = time.perf_counter()
-        pdf_bytes, message, pdf_warnings = html_to_pdf(figs.for_pdf(html))
-        timings["pdf"] = time.perf_counter() - t2
+        pdf_html = figs.for_pdf(html)
+        with in_background(lambda: html_to_pdf(pdf_html)) as job:
+            if meanwhile:
+                meanwhile()
+            pdf_bytes, message, pdf_warnings = job.result()
+        timings["pdf"] = job.seconds
         warnings += pdf_warnings
     else:
+        if meanwhile:
+            meanwhile()
         pdf_bytes = None
         message = ("PDF not requested (report.pdf = false in the configuration)."
                    if pdf is None else "PDF not requested by the caller.")

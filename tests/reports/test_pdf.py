@@ -136,3 +136,29 @@ def test_missing_pdf_backend_gives_a_message_and_keeps_html(bare_bundle, monkeyp
 def test_pdf_can_be_switched_off(bare_report):
     assert bare_report.pdf is None
     assert "not requested" in bare_report.pdf_message
+
+
+def test_the_pdf_laid_out_alongside_the_callers_work_is_the_pdf_made_here(bare_bundle,
+                                                                        monkeypatch):
+    """``meanwhile`` runs in this process while a forked child lays out the PDF; the PDF is
+    the one laid out here (page for page, text for text but the seconds the provenance
+    reports), and an exception of ``meanwhile`` is raised."""
+    import os
+
+    from rnpid_verify import scaleout
+
+    ran = []
+    alongside = build_report(bare_bundle, pdf=True, meanwhile=lambda: ran.append(os.getpid()))
+    assert ran == [os.getpid()]
+    monkeypatch.setattr(scaleout, "_may_fork", lambda: False)
+    here = build_report(bare_bundle, pdf=True)
+    texts = [[re.sub(r"\d+", "#", page.extract_text())
+              for page in pypdf.PdfReader(io.BytesIO(files.pdf)).pages]
+             for files in (alongside, here)]
+    assert len(texts[0]) > 3 and texts[0] == texts[1]
+
+    def fails():
+        raise OSError("disk full")
+
+    with pytest.raises(OSError, match="disk full"):
+        build_report(bare_bundle, pdf=True, meanwhile=fails)
