@@ -171,19 +171,18 @@ def envelope(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS
         return t, y
     buckets = max(1, max_points // 3)
     edges = np.linspace(0, k, buckets + 1).astype(int)
-    idx = [0]
-    for a, b in zip(edges[:-1], edges[1:]):
-        if b <= a:
-            continue
-        seg = y[a:b]
-        finite = np.isfinite(seg)
-        picks = [a]
-        if finite.any():
-            picks += [a + int(np.nanargmin(np.where(finite, seg, np.nan))),
-                      a + int(np.nanargmax(np.where(finite, seg, np.nan)))]
-        idx.extend(picks)
-    idx.append(k - 1)
-    idx = np.unique(idx)
+    starts = np.unique(edges[:-1][edges[1:] > edges[:-1]])   # the non-empty buckets
+    bucket = np.repeat(np.arange(starts.size), np.diff(np.r_[starts, k]))
+    finite = np.isfinite(y)
+    picks = [np.array([0, k - 1]), starts]
+    for fill, reduce in ((np.inf, np.minimum), (-np.inf, np.maximum)):
+        # the first finite extreme of each bucket (where it has a finite point)
+        v = np.where(finite, y, fill)
+        extreme = reduce.reduceat(v, starts)
+        at = np.flatnonzero(finite & (v == extreme[bucket]))
+        _, first = np.unique(bucket[at], return_index=True)
+        picks.append(at[first])
+    idx = np.unique(np.concatenate(picks))
     return t[idx], y[idx]
 
 

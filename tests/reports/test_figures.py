@@ -69,6 +69,39 @@ def test_envelope_keeps_peaks():
     assert tt[0] == 0 and tt[-1] == 1
 
 
+def _envelope_by_bucket(t, y, max_points):
+    """The envelope's definition, one bucket at a time: its first point, its first finite
+    smallest and largest, and the last point of the series."""
+    k = t.size
+    if k <= max_points:
+        return t, y
+    edges = np.linspace(0, k, max(1, max_points // 3) + 1).astype(int)
+    idx = [0, k - 1]
+    for a, b in zip(edges[:-1], edges[1:]):
+        if b > a:
+            seg = np.where(np.isfinite(y[a:b]), y[a:b], np.nan)
+            idx.append(a)
+            if np.isfinite(seg).any():
+                idx += [a + int(np.nanargmin(seg)), a + int(np.nanargmax(seg))]
+    idx = np.unique(idx)
+    return t[idx], y[idx]
+
+
+@pytest.mark.parametrize("k, max_points", [(5, 7), (3001, 3000), (20_001, 900), (12_345, 301),
+                                           (100_000, 3001)])
+def test_envelope_is_the_bucket_by_bucket_definition(k, max_points):
+    """Ties, NaN gaps (one longer than a bucket) and infinities included."""
+    rng = np.random.default_rng(k)
+    t = np.linspace(0, 1, k)
+    y = np.round(rng.normal(size=k), 1)
+    y[rng.integers(0, k, k // 10)] = np.nan
+    y[min(100, k - 1):min(400, k)] = np.nan
+    y[rng.integers(0, k, 3)] = np.inf
+    want, got = _envelope_by_bucket(t, y, max_points), envelope(t, y, max_points)
+    assert np.array_equal(want[0], got[0])
+    assert np.array_equal(want[1], got[1], equal_nan=True)
+
+
 @pytest.mark.parametrize("maker, n_figs", [(synthetic_map_2d, 2), (synthetic_map_slice, 1)])
 def test_map_figures(maker, n_figs):
     mp = maker()
