@@ -14,18 +14,14 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import dataclasses
-import json
 import os
 import signal
 import sys
 import threading
-import traceback
 from pathlib import Path
 
 from . import __version__, layout
 from .errors import RnpidError
-from .run_folder import atomic_write
 
 EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, EXIT_BAD_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
 SCHEDULER_TIMEOUT = 10.0  # seconds a --scheduler may take to answer
@@ -93,6 +89,11 @@ CSV_EVERY = 10  # CSV files hold every 10th output sample; simulations.npz holds
 def _write_simulations(out_dir: Path, result) -> None:
     """Simulation data: one CSV per run, all runs in one NPZ, the metrics and claims as JSON,
     and the Monte-Carlo campaign's runs and summary."""
+    import dataclasses
+    import json
+
+    from .run_folder import atomic_write
+
     if result.campaign is not None:
         atomic_write(out_dir / layout.CAMPAIGN,
                      json.dumps(result.campaign.to_json(), indent=2, ensure_ascii=False,
@@ -138,6 +139,10 @@ def _scheduler_reachable(address: str) -> bool:
 
 def _write_maps(out_dir: Path, result) -> None:
     """Each map as NPZ and CSV, and a JSON summary of all of them."""
+    import json
+
+    from .run_folder import atomic_write
+
     if not result.maps:
         return
     from .certificate import jsonable
@@ -160,6 +165,7 @@ def _write_report(out_dir: Path, result, progress, meanwhile):
     """report.html, report.pdf (when the backend is there) and the figure files;
     ``meanwhile()`` runs while the PDF is laid out."""
     from .api import report
+    from .run_folder import atomic_write
 
     progress("report", 0.0, "figures, HTML and PDF")
     files = report(result, meanwhile=meanwhile)
@@ -238,11 +244,13 @@ def _show_warnings() -> None:
 
 def _main(args, state: dict) -> int:
     # NumPy, pydantic and the rest load here, not at import: `--help` stays instant.
+    import dataclasses
+
     from .budget import check
     from .certificate import Verdict
     from .config import config_sha256, parse_config_text, read_config_text
     from .errors import ConfigError
-    from .run_folder import OutputFolderError, RunFolder, write_stability
+    from .run_folder import OutputFolderError, RunFolder, atomic_write, write_stability
 
     config_path = Path(args.config)
     try:
@@ -308,6 +316,8 @@ def _main(args, state: dict) -> int:
 
 
 def _internal_failure() -> int:
+    import traceback
+
     traceback.print_exc()
     print("rnpid-verify: internal failure (exit 3); earlier outputs were left as they were",
           file=sys.stderr)

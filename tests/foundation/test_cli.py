@@ -91,7 +91,8 @@ def test_unreachable_scheduler_exits_2(capsys):
 def test_help_loads_no_numerical_library():
     """`rnpid-verify --help` answers from the standard library alone (start-up in tens of
     milliseconds, measured in benchmarks/bench_startup.py): NumPy, pydantic, SymPy, CasADi
-    and matplotlib load only once a config is to be run."""
+    and matplotlib load only once a config is to be run, and so do the output folder's
+    module and what it needs (hashing, subprocesses, inspect through dataclasses)."""
     import subprocess
     import sys
 
@@ -99,7 +100,8 @@ def test_help_loads_no_numerical_library():
               "from rnpid_verify.cli import main\n"
               "with contextlib.redirect_stdout(io.StringIO()), contextlib.suppress(SystemExit):\n"
               "    main(['--help'])\n"
-              "heavy = {'numpy', 'pydantic', 'sympy', 'casadi', 'matplotlib', 'flint'}\n"
+              "heavy = {'numpy', 'pydantic', 'sympy', 'casadi', 'matplotlib', 'flint',\n"
+              "         'rnpid_verify.run_folder', 'dataclasses', 'json'}\n"
               "print(sorted(heavy & set(sys.modules)))\n")
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                           timeout=60, check=True)
