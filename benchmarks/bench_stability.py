@@ -19,7 +19,7 @@ sys.path.insert(0, str(ROOT))
 from rnpid_verify.config import load_config  # noqa: E402
 from rnpid_verify.derivations.checks import model_checks  # noqa: E402
 from rnpid_verify.derivations.model import build_model  # noqa: E402
-from rnpid_verify.scaleout import Executor  # noqa: E402
+from rnpid_verify.scaleout import ForkedExecutor  # noqa: E402
 from rnpid_verify.stability import analyse  # noqa: E402
 from rnpid_verify.verify.certify import verify  # noqa: E402
 
@@ -40,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
         ver = verify(config, model, checks)
         baseline = time.perf_counter() - t
         t = time.perf_counter()
-        with Executor.local() as executor:
+        with ForkedExecutor() as executor:   # as `rnpid-verify` runs the stage
             res = analyse(config, model, ver, executor=executor, basin=not args.no_basin)
         wall = time.perf_counter() - t
         parts = ", ".join(f"{k} {v:.2f} s" for k, v in res.seconds.items())
