@@ -144,9 +144,9 @@ def _design(config: Config, model: ArmModel, ver: Verification, context, checks,
     from .certificate import Fix
     from .design import synthesize_gains, tune_eps_I
     from .design.fixes import FixSearch, condition_fixes
-    from .scaleout import ForkedExecutor
     from .design.remedies import remedies
     from .design.sensitivity import sensitivity, workspace_fix
+    from .scaleout import ForkedExecutor
     from .theorem1 import spec
 
     if not context.ready:
@@ -310,20 +310,15 @@ def with_stability(result: RunResult, *, progress: Progress = _quiet,
     cores). Theorem 1's verdict is unchanged; ``stability.enabled = false`` skips it."""
     if not result.config.stability.enabled:
         return result
-    from .scaleout import ForkedExecutor
     from .stability import analyse
 
     t0 = time.perf_counter()
     say = lambda f, m: progress("stability", f, m)  # noqa: E731
-    if scheduler:
-        with _executor(scheduler) as executor:
-            closed_loop = analyse(result.config, result.model, result.verification,
-                                  executor=executor, progress=say)
-    else:
-        # the basin's few hundred short runs in forked children, which inherit the model
-        # and its compiled closed loop (spawned workers would each build them again)
+    # here the basin's few hundred short runs go to forked children, which inherit the
+    # model and its compiled closed loop (spawned workers would each build them again)
+    with _executor(scheduler, forked=True) as executor:
         closed_loop = analyse(result.config, result.model, result.verification,
-                              executor=ForkedExecutor(), progress=say)
+                              executor=executor, progress=say)
     timings = result.timings | {"stability": time.perf_counter() - t0}
     return _assembled(dataclasses.replace(result, stability=closed_loop, timings=timings))
 
