@@ -15,6 +15,12 @@ reaches SymPy only through :mod:`rnpid_verify.expressions`, never through ``symp
 ``lambdify``'s use of ``exec`` sees no user text. Rational constants are printed as calls to
 ``_R(p, q)`` so that each back end builds them exactly (``arb`` as a ball that contains p/q,
 never as the rounded double of a Python division).
+
+A formula is compiled once: the function is kept for the process, a forked child hands its
+source to the parent (:func:`recorded`, :func:`adopt`), and the source is kept on disk for
+later runs (:mod:`rnpid_verify.user_cache`), named by the SHA-256 of the formula, this
+module's code and SymPy's version. Source read back runs in the back end's namespace
+alone, as lambdify runs it.
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ import contextlib
 import functools
 import inspect
 import math
+import pickle
 from collections.abc import Callable, Iterator, Mapping, Sequence
 
 import casadi as ca
@@ -33,6 +40,7 @@ import sympy as sp
 from flint import arb
 from sympy.printing.pycode import PythonCodePrinter
 
+from ..user_cache import CachedText, code_version
 from ..verify import interval as iv
 
 __all__ = ["to_numpy", "to_casadi", "to_arb", "to_intervals", "casadi_function",
@@ -202,27 +210,48 @@ def _lambdify(symbols: Sequence[sp.Symbol], exprs: list[sp.Expr], backend: str) 
     """The compiled function of ``exprs`` in ``backend`` (a key of :data:`_BACKENDS`); the
     same request again (a constant of the same matrix under another shaping, a design
     variant that left a matrix as it was) is answered from a bounded cache of this
-    process."""
+    process, and a formula compiled by an earlier run from the cache on disk
+    (:func:`_stored`)."""
     key = (backend, tuple(symbols), tuple(exprs))
     fn = _CACHE.get(key)
     if fn is not None:
         _CACHE.move_to_end(key)
         return fn
-    # order "none": terms in SymPy's stored order, not sorted for display (2-3x faster to
-    # print; any order of the sum is as exact in arb and as rigorous in intervals)
-    printer = _ExactConstantPrinter({"fully_qualified_modules": False, "inline": True,
-                                     "order": "none"})
-    # docstring_limit 0: no str() of the whole expression for a docstring nobody reads
-    fn = sp.lambdify(list(symbols), list(exprs), modules=[_BACKENDS[backend]],
-                     printer=printer, cse=_cse, docstring_limit=0)
-    if _RECORDINGS and not printer.module_imports:
-        # the source, as lambdify documents it (inspect.getsource), runs in the back end's
-        # namespace alone: what another process needs to rebuild the same function
-        source = inspect.getsource(fn)
+    store = _stored(key)
+    source = store.load() if store else None
+    if source is not None:
+        fn = _from_source(backend, source)
+    else:
+        # order "none": terms in SymPy's stored order, not sorted for display (2-3x faster
+        # to print; any order of the sum is as exact in arb and as rigorous in intervals)
+        printer = _ExactConstantPrinter({"fully_qualified_modules": False, "inline": True,
+                                         "order": "none"})
+        # docstring_limit 0: no str() of the whole expression for a docstring nobody reads
+        fn = sp.lambdify(list(symbols), list(exprs), modules=[_BACKENDS[backend]],
+                         printer=printer, cse=_cse, docstring_limit=0)
+        if not printer.module_imports:
+            # the source, as lambdify documents it (inspect.getsource), runs in the back
+            # end's namespace alone: what another process needs to rebuild the function
+            source = inspect.getsource(fn)
+            if store:
+                store.save(source)
+    if source is not None:
         for recording in _RECORDINGS:
             recording.append((key, source))
     _remember(key, fn)
     return fn
+
+
+def _stored(key: tuple) -> CachedText | None:
+    """The cache entry on disk (:mod:`rnpid_verify.user_cache`, ``formulas/``) of a formula's
+    source, named by what determines it: the back end, the symbols and expressions
+    (pickled: SymPy's canonical argument order makes that the same bytes in every
+    process), this module's code (the printer) and SymPy's version (lambdify and cse)."""
+    try:
+        blob = pickle.dumps(key, protocol=5)
+    except Exception:  # noqa: BLE001 - a formula that does not pickle is not kept
+        return None
+    return CachedText.of("formulas", key[0], code_version(__file__), blob)
 
 
 # The compiled functions of this process, least recently used first, and the recordings

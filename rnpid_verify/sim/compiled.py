@@ -9,8 +9,8 @@ on disk under the SHA-256 of the generated code and the compiler command, so a c
 built again (a retry, another process, the next run) loads it in milliseconds. A cached
 library is only ever the output of exactly that code and command, written atomically.
 
-The cache lives in ``$RNPID_CACHE_DIR`` or ``$XDG_CACHE_HOME/rnpid-verify/compiled``
-(``~/.cache/...``); where it cannot be written, libraries go to a temporary folder.
+The cache lives in :func:`~rnpid_verify.user_cache.cache_directory`; where it cannot be
+written, libraries go to a temporary folder.
 """
 
 from __future__ import annotations
@@ -25,19 +25,12 @@ from pathlib import Path
 
 import casadi as ca
 
+from ..user_cache import cache_directory
+
 __all__ = ["compile_function", "compiler_available", "cache_directory", "FLAGS"]
 
 FLAGS = ("-O2", "-shared", "-fPIC")
 COMPILE_TIMEOUT = 600.0  # seconds: a pathological expression must not hang a run
-
-
-def cache_directory() -> Path:
-    """Where compiled libraries are kept (made on first use)."""
-    root = os.environ.get("RNPID_CACHE_DIR")
-    if root:
-        return Path(root)
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "rnpid-verify" / "compiled"
 
 
 @functools.lru_cache(maxsize=1)

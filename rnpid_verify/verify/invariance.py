@@ -39,12 +39,15 @@ from __future__ import annotations
 
 import functools
 import itertools
+import json
+import pickle
 from dataclasses import dataclass
 
 import numpy as np
 import sympy as sp
 from flint import fmpq
 
+from ..user_cache import CachedText, code_version
 from .boxes import Box, Region, _frac_down, _frac_up
 
 __all__ = ["invariant_direction", "spectrally_invariant_direction", "Reduction",
@@ -228,18 +231,36 @@ class Reduction:
 def reduction_of(S: sp.Matrix, symbols, constants=()) -> Reduction | None:
     """The :class:`Reduction` of S along its first proved invariant direction (the matrix
     itself, else its spectrum), or None; ``constants``: other symbols of S (parameters).
-    Proved once per matrix in a process (the same S is bounded again for other values of
-    its parameters, other workspaces and designs)."""
+    Proved once per matrix: kept for the process (the same S is bounded again for other
+    values of its parameters, other workspaces and designs) and on disk for later runs
+    (:mod:`rnpid_verify.user_cache`, ``invariance/``: the answer of this module's code for
+    exactly this S, symbols and constants)."""
     return _reduction_of(sp.ImmutableMatrix(S), tuple(symbols), tuple(constants))
 
 
 @functools.lru_cache(maxsize=256)
 def _reduction_of(S: sp.ImmutableMatrix, symbols: tuple, constants: tuple
                   ) -> Reduction | None:
-    v, spectral = invariant_direction(S, symbols, constants), False
-    if v is None:
-        v, spectral = spectrally_invariant_direction(S, symbols, constants), True
+    entry = _stored(S, symbols, constants)
+    known = entry.load() if entry else None
+    if known is not None:
+        v, spectral = json.loads(known)
+    else:
+        v, spectral = invariant_direction(S, symbols, constants), False
+        if v is None:
+            v, spectral = spectrally_invariant_direction(S, symbols, constants), True
+        if entry:
+            entry.save(json.dumps([v, spectral]))
     if v is None:
         return None
+    v = tuple(int(x) for x in v)
     k = max(j for j, vj in enumerate(v) if vj)   # eliminate the last moving coordinate
-    return Reduction(v, k, tuple(symbols), spectral)
+    return Reduction(v, k, tuple(symbols), bool(spectral))
+
+
+def _stored(S: sp.ImmutableMatrix, symbols: tuple, constants: tuple) -> CachedText | None:
+    try:
+        blob = pickle.dumps((S, symbols, constants), protocol=5)
+    except Exception:  # noqa: BLE001 - a matrix that does not pickle is proved each time
+        return None
+    return CachedText.of("invariance", "direction", code_version(__file__), blob)

@@ -56,3 +56,69 @@ def test_nothing_is_recorded_outside_a_recording_and_a_known_function_is_not_rec
     with codegen.recorded() as entries:
         codegen.to_numpy((z,), [z**2 + 1])  # compiled already: from the cache
     assert entries == []
+
+
+# --- the cache on disk ---------------------------------------------------------------------
+_PRELUDE = '''
+import json, sys
+import sympy as sp
+from flint import arb
+from rnpid_verify.derivations import codegen
+from rnpid_verify.verify import invariance
+
+calls = []
+real = sp.lambdify
+sp.lambdify = lambda *a, **kw: calls.append("lambdify") or real(*a, **kw)
+proofs = []
+real_proof = invariance.spectrally_invariant_direction
+invariance.spectrally_invariant_direction = lambda *a: proofs.append(1) or real_proof(*a)
+x, y = sp.symbols("x y", real=True)
+f = codegen.to_arb((x, y), [sp.Rational(1, 3) * sp.sin(x + y) ** 2 + sp.sqrt(1 + x**2)])
+value = f(arb("0.3", "1e-3"), arb("-1.2"))[0]
+R = sp.Matrix([[sp.cos(x), -sp.sin(x)], [sp.sin(x), sp.cos(x)]])
+S = (R * sp.diag(2 + sp.cos(x - y), 1) * R.T).applyfunc(sp.expand)
+red = invariance.reduction_of(S, (x, y))
+print(json.dumps({"calls": len(calls), "proofs": len(proofs), "value": value.str(30),
+                  "direction": red.direction, "spectral": red.spectral}))
+'''
+
+
+def _fresh_process(cache, **env) -> dict:
+    import json
+    import os
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", _PRELUDE], capture_output=True, text=True,
+                         timeout=120, check=True,
+                         env={**os.environ, "RNPID_CACHE_DIR": str(cache), **env})
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_a_later_process_finds_the_formulas_and_proofs_of_an_earlier_one(tmp_path):
+    """The first process compiles and proves, the second finds both on disk (no lambdify,
+    no invariance algebra) and computes the same ball and the same direction."""
+    first = _fresh_process(tmp_path)
+    assert first["calls"] > 0 and first["proofs"] == 1
+    assert any((tmp_path / "formulas").iterdir()) and any((tmp_path / "invariance").iterdir())
+    second = _fresh_process(tmp_path)
+    assert second["calls"] == 0 and second["proofs"] == 0
+    assert second == {**first, "calls": 0, "proofs": 0}
+    assert first["direction"] == [1, 1] and first["spectral"]
+
+
+def test_a_damaged_or_edited_entry_is_not_used(tmp_path):
+    first = _fresh_process(tmp_path)
+    for entry in (tmp_path / "formulas").iterdir():
+        entry.write_text(entry.read_text().replace("_R(1, 3)", "_R(1, 2)"))  # edited code
+    for entry in (tmp_path / "invariance").iterdir():
+        entry.write_text(entry.read_text()[:-3])                           # truncated
+    again = _fresh_process(tmp_path)
+    assert again["calls"] > 0 and again["proofs"] == 1   # computed afresh ...
+    assert again == first                                # ... to the same answers
+
+
+def test_the_cache_on_disk_can_be_turned_off(tmp_path):
+    first = _fresh_process(tmp_path, RNPID_FORMULA_CACHE="0")
+    assert first["calls"] > 0 and first["proofs"] == 1
+    assert list(tmp_path.iterdir()) == []

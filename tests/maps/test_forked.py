@@ -4,6 +4,7 @@ test process may hold threads of earlier tests (a Dask cluster's)."""
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import textwrap
@@ -40,10 +41,11 @@ class AnotherThread:
 '''
 
 
-def run(body: str) -> None:
+def run(body: str, env: dict | None = None) -> None:
     script = PRELUDE + textwrap.dedent(body) + "\nprint('done')\n"
     proc = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True,
-                          text=True, timeout=120)
+                          text=True, timeout=120,
+                          env=None if env is None else {**os.environ, **env})
     assert proc.returncode == 0 and proc.stdout.strip().endswith("done"), proc.stderr
 
 
@@ -130,7 +132,7 @@ def test_what_a_forked_child_compiles_comes_back_to_this_process():
         # and the children forked later inherit them
         assert forked_map(lambda k: (codegen.to_numpy((x,), exprs[k]), len(calls))[1],
                           4, 2) == [0] * 4
-    ''')
+    ''', env={"RNPID_FORMULA_CACHE": "0"})   # no earlier run's formulas on disk to find
 
 
 def test_the_default_maps_in_forked_children_are_the_maps_computed_here():
