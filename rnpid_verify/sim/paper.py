@@ -21,6 +21,7 @@ import numpy as np
 
 from ..config import Config
 from ..derivations.model import ArmModel, build_model
+from ..scaleout import forked_map
 from .result import SimResult, SimStatus
 from .simulate import SimOptions, simulate
 from .tolerances import (
@@ -104,12 +105,16 @@ def run_paper_section4(model: ArmModel, config: Config, *,
         cfg9 = fig9_config(config)
         variants[FIG9_VARIANT] = (build_model(cfg9), cfg9)
     variants[GRAVITY_VARIANT] = (model, _gravity_config(config))
-    out = []
-    for scheme, scenario, variant in plan:
+
+    def run(k: int) -> SimResult:
+        scheme, scenario, variant = plan[k]
         mdl, cfg = variants[variant]
         res = simulate(mdl, cfg, scheme, scenario, options=options)
-        out.append(dataclasses.replace(res, variant=variant, paper_case=case))
-    return out
+        return dataclasses.replace(res, variant=variant, paper_case=case)
+
+    # independent runs (each seeds its own noise from the configuration): in forked
+    # children, which inherit the models and find the compiled steps on disk
+    return forked_map(run, len(plan))
 
 
 def section4_plan(config: Config) -> list[tuple[str, str, str]]:

@@ -74,6 +74,24 @@ def test_claims_table_plumbing(case1_model, case1_config):
         assert c.reason and c.evidence
 
 
+def test_section4_runs_in_forked_children_are_the_runs_made_here(case1_model, case1_config,
+                                                                 monkeypatch):
+    """The runs go to forked children (each seeds its noise from the configuration): every
+    trajectory, in plan order, bit for bit as computed in this process."""
+    from rnpid_verify import scaleout
+
+    opts = SimOptions(t_final=1.0, jit=False)
+    forked = run_paper_section4(case1_model, case1_config, options=opts)
+    monkeypatch.setattr(scaleout, "_may_fork", lambda: False)
+    here = run_paper_section4(case1_model, case1_config, options=opts)
+    assert [(r.scheme, r.scenario, r.variant) for r in forked] == \
+        [(r.scheme, r.scenario, r.variant) for r in here]
+    for a, b in zip(forked, here):
+        assert a.status == b.status
+        for key, arr in a.to_arrays().items():
+            np.testing.assert_array_equal(arr, b.to_arrays()[key], err_msg=key)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("case", [1, 2])
 def test_full_section4_claims(case, case1_model, case1_config, case2_model, case2_config):
