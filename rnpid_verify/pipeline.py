@@ -197,7 +197,7 @@ def _maps(context, scheduler: str | None, progress: Progress) -> list:
     if not context.ready:
         progress("maps", 1.0, "skipped: Assumption 1 does not hold, so no constants to map")
         return []
-    with _executor(scheduler, forked=True) as executor:
+    with _executor(scheduler) as executor:
         maps = default_maps(context, executor=executor, resolution=context.config.maps.resolution,
                             progress=lambda f, m: progress("maps", f, m))
     progress("maps", 1.0, f"{len(maps)} maps")
@@ -208,16 +208,16 @@ def _maps(context, scheduler: str | None, progress: Progress) -> list:
 SCHEDULER_TIMEOUT = 30.0
 
 
-def _executor(scheduler: str | None, forked: bool = False):
+def _executor(scheduler: str | None):
     """The sweep executor: the Dask cluster at ``scheduler`` (falling back to this machine,
-    with a logged warning, when it has no workers) or this machine's cores (``forked``:
-    children forked per sweep, which inherit this process's state, for tasks that read
-    it)."""
+    with a logged warning, when it has no workers) or this machine's cores, in children
+    forked per sweep (they inherit the model, the compiled formulas and the map context;
+    spawned workers would import the project and build them again first)."""
     from .scaleout import Executor, ForkedExecutor
 
     if scheduler:
         return Executor.from_address(scheduler, timeout=SCHEDULER_TIMEOUT)
-    return ForkedExecutor() if forked else Executor.local()
+    return ForkedExecutor()
 
 
 def _campaign(config: Config, scheduler: str | None, progress: Progress):
@@ -316,7 +316,7 @@ def with_stability(result: RunResult, *, progress: Progress = _quiet,
     say = lambda f, m: progress("stability", f, m)  # noqa: E731
     # here the basin's few hundred short runs go to forked children, which inherit the
     # model and its compiled closed loop (spawned workers would each build them again)
-    with _executor(scheduler, forked=True) as executor:
+    with _executor(scheduler) as executor:
         closed_loop = analyse(result.config, result.model, result.verification,
                               executor=executor, progress=say)
     timings = result.timings | {"stability": time.perf_counter() - t0}

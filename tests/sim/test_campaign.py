@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rnpid_verify.scaleout import Executor
+from rnpid_verify.scaleout import Executor, ForkedExecutor
 from rnpid_verify.sim.campaign import CampaignSpec, campaign_configs, run_campaign
 
 
@@ -31,5 +31,7 @@ def test_local_pool_and_serial_give_identical_runs(case1_config):
     serial = run_campaign(config, spec, Executor.serial())
     with Executor.local(max_workers=2) as pool:
         parallel = run_campaign(config, spec, pool)
-    assert serial.runs == parallel.runs
+    with ForkedExecutor(2) as forked:   # what `rnpid-verify` uses without --scheduler
+        in_children = run_campaign(config, spec, forked)
+    assert serial.runs == parallel.runs == in_children.runs
     assert serial.summary["runs"] == 3 and serial.summary["succeeded"] == 3
