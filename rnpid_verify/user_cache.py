@@ -5,9 +5,11 @@ libraries (:mod:`rnpid_verify.sim.compiled`), the Python source of compiled form
 (``formulas/``, :mod:`rnpid_verify.derivations.codegen`) and the directions proved
 invariant (``invariance/``, :mod:`rnpid_verify.verify.invariance`).
 
-A text entry holds the SHA-256 of its text on its first line, so a damaged or edited file
-is not used (it is computed again and rewritten). ``RNPID_FORMULA_CACHE=0`` turns the text
-entries off: every process then compiles and proves for itself.
+A text entry holds the SHA-256 of its text on its first line, so a damaged file (or one
+changed without its checksum) is not used: it is computed again and rewritten. The folder
+is trusted as the compiled libraries in it are: the checksum catches accidents, not intent.
+``RNPID_FORMULA_CACHE=0`` turns the text entries off: every process then compiles and
+proves for itself.
 """
 
 from __future__ import annotations

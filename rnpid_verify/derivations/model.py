@@ -127,28 +127,27 @@ class ArmModel:
 
     def memo(self, key, build):
         """``build()`` once per model and ``key``: for what depends on the model alone (the
-        bound quantities, the solutions of an inverse kinematics)."""
+        compiled matrices, the bound quantities, the solutions of an inverse kinematics)."""
         if key not in self._cache:
             self._cache[key] = build()
         return self._cache[key]
 
     def numpy(self, name: str):
         """A vectorised NumPy function of q (and q̇ for ``C``) for a model matrix."""
-        if name not in self._cache:
-            args = list(self.q) + (list(self.qd) if name == "C" else [])
-            self._cache[name] = to_numpy(args, getattr(self, name))
-        return self._cache[name]
+        args = list(self.q) + (list(self.qd) if name == "C" else [])
+        return self.memo(name, lambda: to_numpy(args, getattr(self, name)))
 
     def link_points(self, q) -> np.ndarray:
         """Base, joints and tip of the true arm at configuration q (shape (n,)): an array
         (n + 1, 2) [m], from the same kinematics as x(q) (planar arms; the paper's or the
         standard convention)."""
-        if "link_points" not in self._cache:
+        def build():
             lengths = [exact(v) for v in self.lengths]
             P = link_points(lengths, self.q, self.angles, self.convention,
                             offsets=self.angle_offsets, signs=self.joint_signs)
-            self._cache["link_points"] = to_numpy(list(self.q), P)
-        return np.asarray(self._cache["link_points"](*np.asarray(q, float)), float).T
+            return to_numpy(list(self.q), P)
+
+        return np.asarray(self.memo("link_points", build)(*np.asarray(q, float)), float).T
 
     def forward(self, q: np.ndarray) -> np.ndarray:
         """True task position x(q) for q of shape (n,) or (n, k)."""
