@@ -448,7 +448,11 @@ def maximize(upper_bound: Callable[[Box], float | BoxBound],
                     if piece is None:
                         continue
                     child = piece.box
-                    pending.extend(piece.vertex_points())
+                    # the vertices lie on Ω's boundary, where a rounded one may fall
+                    # outside; their centroid lies inside the polytope
+                    corners = piece.vertex_points()
+                    pending.extend(corners)
+                    pending.append(corners.mean(axis=0))
                 kids.append((child, ccls, piece))
                 parents.append(bound)
         if too_small:
