@@ -44,7 +44,7 @@ from .context import (
     tuning_view,
     verdict_view,
 )
-from .figure_style import PDF_DPI, data_uri, png_bytes, report_rc, svg_bytes, svg_size_px
+from .figure_style import PDF_DPI, data_uri, report_rc, svg_and_png, svg_size_px
 from .formatting import fmt_number
 from .map_figures import map_figures, map_sentence
 from .render_html import render_html
@@ -98,13 +98,8 @@ class _Pending:
 
 def _draw(make: Callable[[], Any], raster: bool) -> tuple[bytes, float, float, bytes | None]:
     """(SVG, its width and height [px], PNG for the PDF or None) of the figure ``make()``."""
-    fig = make()
-    svg = svg_bytes(fig)
+    svg, png = svg_and_png(make(), PDF_DPI if raster else None)
     w, h = svg_size_px(svg)
-    # the SVG's constrained layout stays for the PNG (a second layout pass would cost more
-    # than the drawing); its "tight" box is measured at its own dpi
-    fig.set_layout_engine("none")
-    png = png_bytes(fig, dpi=PDF_DPI) if raster else None
     return svg, w, h, png
 
 

@@ -19,7 +19,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.backends.backend_svg import FigureCanvasSVG
 from matplotlib.figure import Figure
 
-__all__ = ["LineStyle", "scheme_style", "new_figure", "svg_bytes", "png_bytes", "data_uri",
+__all__ = ["LineStyle", "scheme_style", "new_figure", "svg_bytes", "png_bytes", "svg_and_png",
+           "data_uri",
            "PDF_DPI", "report_rc", "svg_size_px", "GREY_SAFE", "STATUS_COLOURS", "STATUS_HATCHES",
            "PNG_DPI",
            "CONFIGURATION_STYLES"]
@@ -135,6 +136,34 @@ def png_bytes(fig: Figure, dpi: int = PNG_DPI) -> bytes:
     FigureCanvasAgg(fig)
     fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None}, **_SAVE)
     return buf.getvalue()
+
+
+def svg_and_png(fig: Figure, dpi: int | None = PNG_DPI) -> tuple[bytes, bytes | None]:
+    """The SVG of ``fig`` and, unless ``dpi`` is None, its PNG at ``dpi``, laid out once.
+
+    Each ``savefig`` with a layout engine or a "tight" box draws the figure twice (once to
+    lay it out and measure it, once for real); here the constrained layout is computed
+    once (with the SVG renderer's text metrics, as the SVG alone would be) and kept, and
+    each file is cropped to its own tight box, measured with its own renderer (Agg's text
+    at 150 dpi is a little wider than the SVG's outlines), so nothing is cut off in
+    either. Three drawings instead of four."""
+    FigureCanvasSVG(fig)
+    fig.draw_without_rendering()
+    pad = _SAVE["pad_inches"]
+    svg_box = fig.get_tightbbox().padded(pad)
+    fig.set_layout_engine(None)   # keep the layout just computed: no engine, no re-layout
+    buf = io.BytesIO()
+    fig.savefig(buf, format="svg", metadata={"Date": None, "Creator": None},
+                bbox_inches=svg_box)
+    svg = buf.getvalue()
+    if dpi is None:
+        return svg, None
+    fig.set_dpi(dpi)
+    FigureCanvasAgg(fig)
+    png_box = fig.get_tightbbox(fig.canvas.get_renderer()).padded(pad)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None}, bbox_inches=png_box)
+    return svg, buf.getvalue()
 
 
 _SVG_SIZE = re.compile(rb'<svg[^>]*?\swidth="([\d.]+)pt"\s+height="([\d.]+)pt"')

@@ -3,6 +3,8 @@ legends, never go through pyplot, and keep what matters when they thin a series.
 
 from __future__ import annotations
 
+import io
+
 import numpy as np
 import pytest
 from matplotlib.figure import Figure
@@ -172,3 +174,39 @@ def test_figures_drawn_in_forked_processes_are_those_drawn_here():
     assert forked.warnings == here.warnings == [
         "figure b could not be drawn: RuntimeError: no data for this figure",
         "figure d could not be drawn: RuntimeError: no data for this figure"]
+
+
+def _wide_legend_figure() -> Figure:
+    """Constrained layout with a legend below that is wider than the figure (as the basin
+    map's): what a crop measured with the wrong renderer would cut off."""
+    fig = new_figure(3.0, 2.5)
+    ax = fig.add_subplot()
+    for k in range(4):
+        ax.plot([0, 1], [k, k + 1], label=f"a long legend entry number {k} of this figure")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("x [m]")
+    fig.legend(loc="outside lower center", ncol=2, frameon=False)
+    return fig
+
+
+def test_svg_and_png_crop_as_each_format_alone_with_one_layout(monkeypatch):
+    """Laid out once, each file is still cropped to its own tight box: the same sizes as
+    saving each format alone (where the legend reaches beyond the figure), with three
+    drawings of the figure instead of four."""
+    from PIL import Image
+
+    from rnpid_verify.reports.figure_style import png_bytes, svg_and_png
+
+    with report_rc():
+        alone_svg = svg_bytes(_wide_legend_figure())
+        alone_png = Image.open(io.BytesIO(png_bytes(_wide_legend_figure(), dpi=150))).size
+        draws = []
+        original = Figure.draw
+        monkeypatch.setattr(Figure, "draw", lambda self, r: (draws.append(1),
+                                                             original(self, r))[1])
+        svg, png = svg_and_png(_wide_legend_figure(), 150)
+    assert len(draws) == 3
+    assert svg_size_px(svg) == svg_size_px(alone_svg)
+    assert svg_size_px(svg)[0] > 3.0 * 96           # the legend is wider than the figure
+    size = Image.open(io.BytesIO(png)).size
+    assert all(abs(a - b) <= 1 for a, b in zip(size, alone_png)), (size, alone_png)

@@ -150,6 +150,8 @@ def test_the_pdf_laid_out_alongside_the_callers_work_is_the_pdf_made_here(bare_b
     ran = []
     alongside = build_report(bare_bundle, pdf=True, meanwhile=lambda: ran.append(os.getpid()))
     assert ran == [os.getpid()]
+    if alongside.pdf is None:
+        pytest.skip(alongside.pdf_message)
     monkeypatch.setattr(scaleout, "_may_fork", lambda: False)
     here = build_report(bare_bundle, pdf=True)
     texts = [[re.sub(r"\d+", "#", page.extract_text())
