@@ -4,9 +4,12 @@ The CasADi graphs of :mod:`.lyapunov` are double precision and build q̈ from th
 tool's control law; this module rebuilds the same quantities independently from the SymPy
 model (M, C, g, x, J, Ĵ of ``model``; Ĵ⁻¹ and Υ of ``quantities``; s, s_I of the shaping
 functions) with q̈ from the proof's closed loop (24), and evaluates them with mpmath at
-``digits`` significant digits. Line integrals use mpmath's adaptive quadrature on [0, 1]
-split where the segment crosses a kink |x̃_i| = ε_i of s (bracketed on a grid and solved at full
-precision), and the kinks ±ε_I of s_I for U.
+``digits`` significant digits. Line integrals use mpmath's Gauss–Legendre quadrature (its
+degree raised until the error estimate meets the precision) on [0, 1] split where the
+segment crosses a kink |x̃_i| = ε_i of s (bracketed on a grid and solved at full
+precision), and the kinks ±ε_I of s_I for U: between kinks the integrands are analytic,
+where Gauss–Legendre needs about half the evaluations of tanh-sinh (whose strength,
+singular end points, the splitting removes) for the same 50-digit value.
 
 A value here is high-precision floating point, not a ball enclosure: the audit reports it
 as "re-checked at 50 digits" and accepts a re-checked violation only above a relative floor
@@ -34,6 +37,8 @@ RECHECK_DIGITS = 50
 # Grid on which a segment is scanned for kinks of s (a kink crossed twice between two grid
 # points 1/KINK_SCAN apart would be missed; x̃ varies on the scale of Ω, far slower).
 KINK_SCAN = 200
+# mpmath's quadrature rule for the piecewise-analytic line integrals (module notes).
+_QUADRATURE = "gauss-legendre"
 
 
 def _R(v: float) -> sp.Rational:
@@ -206,8 +211,8 @@ class HighPrecision:
                     return om[j] + t * sum(dom[i, j] * d[i] for i in range(n))
                 return g
 
-            Phi = mpmath.quad(phi, pts)
-            G = [mpmath.quad(grad(j), pts) for j in range(n)]
+            Phi = mpmath.quad(phi, pts, method=_QUADRATURE)
+            G = [mpmath.quad(grad(j), pts, method=_QUADRATURE) for j in range(n)]
             return Phi, G
 
     def U(self, w) -> mpmath.mpf:
@@ -229,7 +234,7 @@ class HighPrecision:
                     arg[i] = v
                     return self._Psi(*arg)[i]
 
-                part = mpmath.quad(g, cuts) if hi > lo else mpmath.mpf(0)
+                part = mpmath.quad(g, cuts, method=_QUADRATURE) if hi > lo else mpmath.mpf(0)
                 sign = 1 if ww[i] >= wr[i] else -1
                 total += mpmath.mpf(float(self.setup.K_I[i, i])) * sign * part
             return total

@@ -145,3 +145,22 @@ def test_split_quadrature_matches_adaptive_quadrature_across_kinks():
         assert np.any(np.abs(path) > 0.5), "the segment should cross a kink"
         Phi, G = hp.path_integral(q)
         assert float(st.f("Phi")(q)) == pytest.approx(float(Phi), rel=1e-9)
+
+
+def test_the_gauss_legendre_line_integrals_agree_with_tanh_sinh_to_45_digits(monkeypatch):
+    """The re-check's rule (Gauss–Legendre between kinks) against mpmath's tanh-sinh, an
+    independent 50-digit quadrature, on a segment that crosses kinks of s and on U."""
+    import mpmath
+
+    from rnpid_verify.audit import recheck
+
+    st, hp, _ = _cached("paper_case1.toml")
+    q, w = [1.5, -0.2], st.w_ref + np.array([4.0, -3.0])
+    rules = {}
+    for rule in ("gauss-legendre", "tanh-sinh"):
+        monkeypatch.setattr(recheck, "_QUADRATURE", rule)
+        Phi, G = hp.path_integral(q)
+        rules[rule] = [Phi, *G, hp.U(w)]
+    with mpmath.workdps(60):
+        for a, b in zip(rules["gauss-legendre"], rules["tanh-sinh"]):
+            assert abs(a - b) <= mpmath.mpf("1e-45") * max(abs(b), 1)
