@@ -10,6 +10,12 @@ changed without its checksum) is not used: it is computed again and rewritten. T
 is trusted as the compiled libraries in it are: the checksum catches accidents, not intent.
 ``RNPID_FORMULA_CACHE=0`` turns the text entries off: every process then compiles and
 proves for itself.
+
+The folder is bounded: the first time a process adds an entry it removes the entries used
+longest ago (each use touches its file) until the folder holds at most
+``$RNPID_CACHE_MAX_MB`` megabytes (default :data:`DEFAULT_CAP_MB`). One run adds a few
+megabytes at most, so the folder exceeds the cap by no more than that; an entry removed
+while in use is harmless (a loaded library stays mapped; a formula is compiled again).
 """
 
 from __future__ import annotations
@@ -17,9 +23,14 @@ from __future__ import annotations
 import functools
 import hashlib
 import os
+import re
 from pathlib import Path
 
-__all__ = ["cache_directory", "CachedText", "code_version"]
+__all__ = ["cache_directory", "CachedText", "code_version", "touch", "trim", "entries",
+           "added", "cap_bytes", "DEFAULT_CAP_MB", "KINDS"]
+
+# The cache folder's default size bound [MB] (``$RNPID_CACHE_MAX_MB`` overrides it).
+DEFAULT_CAP_MB = 512
 
 
 def cache_directory() -> Path:
@@ -38,6 +49,76 @@ def code_version(module_file: str) -> bytes:
     import sympy
 
     return hashlib.sha256(Path(module_file).read_bytes() + sympy.__version__.encode()).digest()
+
+
+def cap_bytes() -> int:
+    """The folder's size bound: ``$RNPID_CACHE_MAX_MB`` megabytes, else the default."""
+    try:
+        mb = float(os.environ.get("RNPID_CACHE_MAX_MB", DEFAULT_CAP_MB))
+    except ValueError:
+        mb = DEFAULT_CAP_MB
+    return int(max(mb, 0.0) * 1e6)
+
+
+def touch(path: Path) -> None:
+    """Mark an entry as just used (its modification time: the trimming's order)."""
+    try:
+        os.utime(path)
+    except OSError:
+        pass
+
+
+# What this package keeps in the folder, and nothing else is ever removed: a name followed
+# by the 40 hex digits of its key, a library at the top or a text in a kind's sub-folder
+# (``$RNPID_CACHE_DIR`` may point at a folder that holds other files too).
+_ENTRY = re.compile(r"^[\w.]+-[0-9a-f]{40}\.(so|txt)$")
+KINDS = ("formulas", "invariance")
+
+
+def entries(folder: Path) -> list[Path]:
+    """The cache entries in ``folder``: its libraries and the texts of :data:`KINDS`."""
+    out = []
+    for sub in (folder, *(folder / k for k in KINDS)):
+        try:
+            out += [p for p in sub.iterdir() if _ENTRY.match(p.name) and p.is_file()]
+        except OSError:
+            continue
+    return out
+
+
+def trim(folder: Path, cap: int) -> list[Path]:
+    """Remove the cache entries of ``folder`` (:func:`entries`) used longest ago until the
+    rest take at most ``cap`` bytes; returns what was removed. Entries that vanish or
+    cannot be removed meanwhile (another process, a read-only disk) are skipped."""
+    found = []
+    for path in entries(folder):
+        try:
+            st = path.stat()
+        except OSError:
+            continue
+        found.append((st.st_mtime, st.st_size, path))
+    total = sum(size for _, size, _ in found)
+    removed = []
+    for _, size, path in sorted(found, key=lambda e: (e[0], str(e[2]))):
+        if total <= cap:
+            break
+        try:
+            path.unlink()
+        except OSError:
+            continue
+        total -= size
+        removed.append(path)
+    return removed
+
+
+@functools.lru_cache(maxsize=1)
+def _trimmed_once(folder: str) -> None:
+    trim(Path(folder), cap_bytes())
+
+
+def added() -> None:
+    """Called after adding an entry: the first call of a process bounds the folder."""
+    _trimmed_once(str(cache_directory()))
 
 
 class CachedText:
@@ -62,6 +143,7 @@ class CachedText:
             return None
         check, _, text = stored.partition("\n")
         if check == _check_line(text):
+            touch(self.path)
             return text
         self.path.unlink(missing_ok=True)
         return None
@@ -76,6 +158,8 @@ class CachedText:
             os.replace(staged, self.path)
         except OSError:
             staged.unlink(missing_ok=True)
+            return
+        added()
 
 
 def _check_line(text: str) -> str:

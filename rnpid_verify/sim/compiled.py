@@ -25,7 +25,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from ..user_cache import cache_directory
+from ..user_cache import added, cache_directory, touch
 
 __all__ = ["compile_function", "compiler_available", "cache_directory", "FLAGS"]
 
@@ -86,7 +86,9 @@ def compile_function(fn: ca.Function) -> ca.Function:
         library = cache / f"{name}-{key}.so"
         if library.is_file():
             try:
-                return ca.external(name, str(library))
+                found = ca.external(name, str(library))
+                touch(library)
+                return found
             except RuntimeError:  # a damaged file (e.g. a full disk): build it again
                 library.unlink(missing_ok=True)
         built = Path(tmp) / f"{name}.so"
@@ -97,4 +99,6 @@ def compile_function(fn: ca.Function) -> ca.Function:
         staged = library.with_name(f".{library.name}.{os.getpid()}.tmp")
         shutil.copyfile(built, staged)
         os.replace(staged, library)  # readers see no library or the whole one
+    if library.parent == cache_directory():
+        added()
     return ca.external(name, str(library))

@@ -1,0 +1,61 @@
+"""The cache folder across runs (rnpid_verify.user_cache): bounded in size, oldest use first,
+and nothing but its own entries is ever removed."""
+
+from __future__ import annotations
+
+import os
+
+from rnpid_verify import user_cache
+from rnpid_verify.user_cache import CachedText, entries, trim
+
+
+def _entry(path, size: int, mtime: float):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(b"x" * size)
+    os.utime(path, (mtime, mtime))
+    return path
+
+
+def _key(k: int) -> str:
+    return f"{k:040x}"
+
+
+def test_trim_removes_the_entries_used_longest_ago_down_to_the_cap(tmp_path):
+    libs = [_entry(tmp_path / f"rodas4_step-{_key(k)}.so", 1000, 100.0 + k) for k in range(4)]
+    texts = [_entry(tmp_path / "formulas" / f"arb-{_key(10 + k)}.txt", 500, 110.0 + k)
+             for k in range(2)]
+    removed = trim(tmp_path, 3100)      # 5000 bytes in all
+    assert removed == libs[:2]          # the oldest two bring it to 3000
+    assert all(p.exists() for p in libs[2:] + texts)
+    assert trim(tmp_path, 3100) == []
+
+
+def test_other_files_in_the_folder_are_never_removed(tmp_path):
+    """$RNPID_CACHE_DIR may name a folder shared with other files: only this package's
+    entries (a name, 40 hex digits, .so or .txt, at the top or in a kind's folder) go."""
+    mine = _entry(tmp_path / f"arb-{_key(1)}.so", 10, 1.0)
+    others = [_entry(tmp_path / "notes.txt", 10_000, 0.0),
+              _entry(tmp_path / f"photo-{_key(2)}.jpg", 10_000, 0.0),
+              _entry(tmp_path / "project" / f"arb-{_key(3)}.txt", 10_000, 0.0),
+              _entry(tmp_path / "formulas" / "readme.txt", 10_000, 0.0)]
+    assert set(entries(tmp_path)) == {mine}
+    assert trim(tmp_path, 0) == [mine]
+    assert all(p.exists() for p in others)
+
+
+def test_a_use_touches_the_entry_and_the_first_save_bounds_the_folder(tmp_path, monkeypatch):
+    monkeypatch.setenv("RNPID_CACHE_DIR", str(tmp_path))
+    monkeypatch.setenv("RNPID_CACHE_MAX_MB", "0.002")        # 2000 bytes
+    user_cache._trimmed_once.cache_clear()
+    old = [_entry(tmp_path / "formulas" / f"numpy-{_key(k)}.txt", 1200, 10.0 + k)
+           for k in range(3)]
+    used = CachedText(old[0])
+    used.save("kept")                   # written now, so it is the newest use
+    assert used.load() == "kept"
+    assert not old[1].exists()          # the oldest others go first, down to the cap
+    assert old[0].exists() and old[2].exists()
+    assert sum(p.stat().st_size for p in entries(tmp_path)) <= 2000
+    # trimmed once per process: a later save adds without scanning again
+    CachedText.of("formulas", "numpy", b"more").save("y" * 3000)
+    assert old[2].exists()
+    user_cache._trimmed_once.cache_clear()
