@@ -2,8 +2,10 @@
 ``$XDG_CACHE_HOME/rnpid-verify/compiled`` (``~/.cache/...``). Everything in it is named by
 the SHA-256 of what produced it and may be deleted at any time: the simulations' C
 libraries (:mod:`rnpid_verify.sim.compiled`), the Python source of compiled formulas
-(``formulas/``, :mod:`rnpid_verify.derivations.codegen`) and the directions proved
-invariant (``invariance/``, :mod:`rnpid_verify.verify.invariance`).
+(``formulas/``, :mod:`rnpid_verify.derivations.codegen`), the directions proved
+invariant (``invariance/``, :mod:`rnpid_verify.verify.invariance`) and the audit's
+identities of the proof's algebra for generic n × n matrices (``identities/``,
+:mod:`rnpid_verify.audit.symbolic`).
 
 A text entry holds the SHA-256 of its text on its first line, so a damaged file (or one
 changed without its checksum) is not used: it is computed again and rewritten. The folder
@@ -72,7 +74,7 @@ def touch(path: Path) -> None:
 # by the 40 hex digits of its key, a library at the top or a text in a kind's sub-folder
 # (``$RNPID_CACHE_DIR`` may point at a folder that holds other files too).
 _ENTRY = re.compile(r"^[\w.]+-[0-9a-f]{40}\.(so|txt)$")
-KINDS = ("formulas", "invariance")
+KINDS = ("formulas", "invariance", "identities")
 
 
 def entries(folder: Path) -> list[Path]:

@@ -18,10 +18,14 @@ with ẋ = Jq̇, ṡ = T_sẋ, ẇ = Ĵq̇ + αs and d(Ĵ⁻ᵀ)/dt = −Ĵ⁻�
 
 from __future__ import annotations
 
+import dataclasses
 import functools
+import json
 from dataclasses import dataclass
 
 import sympy as sp
+
+from ..user_cache import CachedText, code_version
 
 __all__ = ["DerivativeIdentities", "derivative_identities"]
 
@@ -76,7 +80,28 @@ def _zero(expr: sp.Expr, det: sp.Expr) -> bool:
 
 @functools.lru_cache(maxsize=4)
 def derivative_identities(n: int) -> DerivativeIdentities:
-    """Prove the identities of :class:`DerivativeIdentities` for n x n generic matrices."""
+    """Prove the identities of :class:`DerivativeIdentities` for n x n generic matrices.
+
+    They depend on n alone: proved once per n and kept for the process and on disk for
+    later runs (:mod:`rnpid_verify.user_cache`, ``identities/``: the answer of this
+    module's code and SymPy's version for this n; 0.5 s for n = 2, about 7 s for n = 3)."""
+    entry = CachedText.of("identities", "derivative", code_version(__file__), b"%d" % n)
+    known = entry.load() if entry else None
+    if known is not None:
+        try:
+            found = DerivativeIdentities(**json.loads(known))
+        except (TypeError, ValueError):   # a text of other fields: proved again below
+            found = None
+        if found is not None and found.n == n:
+            return found
+    proved = _prove(n)
+    if entry:
+        entry.save(json.dumps(dataclasses.asdict(proved)))
+    return proved
+
+
+def _prove(n: int) -> DerivativeIdentities:
+    """The exact cancellations of :class:`DerivativeIdentities` for n x n generic matrices."""
     M, C, Jh, J, dJh = (_gen("m", n, True), _gen("c", n), _gen("jh", n), _gen("j", n),
                         _gen("djh", n))
     Kp, Kv, KI = (_gen(k, n, True) for k in ("kp", "kv", "ki"))
