@@ -3,9 +3,10 @@
 the SHA-256 of what produced it and may be deleted at any time: the simulations' C
 libraries (:mod:`rnpid_verify.sim.compiled`), the Python source of compiled formulas
 (``formulas/``, :mod:`rnpid_verify.derivations.codegen`), the directions proved
-invariant (``invariance/``, :mod:`rnpid_verify.verify.invariance`) and the audit's
+invariant (``invariance/``, :mod:`rnpid_verify.verify.invariance`), the audit's
 identities of the proof's algebra for generic n × n matrices (``identities/``,
-:mod:`rnpid_verify.audit.symbolic`).
+:mod:`rnpid_verify.audit.symbolic`) and the simplified M(q), g(q) of planar arms
+(``dynamics/``, :mod:`rnpid_verify.derivations.mechanics`).
 
 A text entry holds the SHA-256 of its text on its first line, so a damaged file (or one
 changed without its checksum) is not used: it is computed again and rewritten. The folder
@@ -22,14 +23,20 @@ while in use is harmless (a loaded library stays mapped; a formula is compiled a
 
 from __future__ import annotations
 
+import base64
 import functools
 import hashlib
 import os
+import pickle
 import re
+from collections.abc import Callable
 from pathlib import Path
+from typing import TypeVar
 
-__all__ = ["cache_directory", "CachedText", "code_version", "touch", "trim", "entries",
-           "added", "cap_bytes", "DEFAULT_CAP_MB", "KINDS"]
+__all__ = ["cache_directory", "CachedText", "cached_value", "code_version", "touch", "trim",
+           "entries", "added", "cap_bytes", "DEFAULT_CAP_MB", "KINDS"]
+
+T = TypeVar("T")
 
 # The cache folder's default size bound [MB] (``$RNPID_CACHE_MAX_MB`` overrides it).
 DEFAULT_CAP_MB = 512
@@ -74,7 +81,7 @@ def touch(path: Path) -> None:
 # by the 40 hex digits of its key, a library at the top or a text in a kind's sub-folder
 # (``$RNPID_CACHE_DIR`` may point at a folder that holds other files too).
 _ENTRY = re.compile(r"^[\w.]+-[0-9a-f]{40}\.(so|txt)$")
-KINDS = ("formulas", "invariance", "identities")
+KINDS = ("formulas", "invariance", "identities", "dynamics")
 
 
 def entries(folder: Path) -> list[Path]:
@@ -162,6 +169,29 @@ class CachedText:
             staged.unlink(missing_ok=True)
             return
         added()
+
+
+def cached_value(kind: str, name: str, module_file: str, key: object,
+                 compute: Callable[[], T]) -> T:
+    """``compute()``, kept in ``kind/`` for later runs under the SHA-256 of ``key`` (pickled),
+    ``module_file``'s code and SymPy's version; the value is stored pickled (the folder is
+    trusted, as above). A key that does not pickle, or an entry that does not unpickle, is
+    computed here."""
+    try:
+        blob = pickle.dumps(key, protocol=5)
+    except Exception:  # noqa: BLE001 - nothing to name it by: computed each time
+        return compute()
+    entry = CachedText.of(kind, name, code_version(module_file), blob)
+    text = entry.load() if entry else None
+    if text is not None:
+        try:
+            return pickle.loads(base64.b64decode(text))
+        except Exception:  # noqa: BLE001 - damaged beyond its checksum: computed again
+            pass
+    value = compute()
+    if entry:
+        entry.save(base64.b64encode(pickle.dumps(value, protocol=5)).decode("ascii"))
+    return value
 
 
 def _check_line(text: str) -> str:

@@ -18,6 +18,8 @@ from collections.abc import Callable, Sequence
 
 import sympy as sp
 
+from ..user_cache import cached_value
+
 __all__ = ["link_angles", "link_points", "forward_kinematics", "jacobian", "planar_dynamics",
            "christoffel_C", "rotation"]
 
@@ -103,7 +105,21 @@ def planar_dynamics(lengths, masses, com, inertias, gravity, q, angles, conventi
     towards increasing θ_i) and inertia I_i about its centre of mass; ``gravity`` is the
     gravity acceleration vector in the task frame; ``offsets`` and ``signs`` as in
     :func:`link_angles`. Returns (M, g) with g = ∂P/∂q, P = -Σ m_i gravityᵀ r_ci.
+
+    Simplifying M is most of a model's derivation (5.6 of 7.2 s for the three-link
+    example, 0.8 of 1.0 s for the Pelican one), so (M, g) are kept on disk for later runs
+    (:func:`rnpid_verify.user_cache.cached_value`, ``dynamics/``), named by these
+    arguments, this module's code and SymPy's version.
     """
+    args = tuple(tuple(a) if isinstance(a, (list, tuple)) else a
+                 for a in (lengths, masses, com, inertias, gravity, q, angles, convention,
+                           offsets, signs, com_lateral))
+    return cached_value("dynamics", "planar", __file__, args,
+                        lambda: _planar_dynamics(*args))
+
+
+def _planar_dynamics(lengths, masses, com, inertias, gravity, q, angles, convention,
+                     offsets, signs, com_lateral):
     thetas = link_angles(q, angles, offsets, signs)
     qv = sp.Matrix(q)
     n = len(q)

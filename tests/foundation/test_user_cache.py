@@ -59,3 +59,50 @@ def test_a_use_touches_the_entry_and_the_first_save_bounds_the_folder(tmp_path, 
     CachedText.of("formulas", "numpy", b"more").save("y" * 3000)
     assert old[2].exists()
     user_cache._trimmed_once.cache_clear()
+
+
+def test_cached_value_computes_once_and_survives_a_damaged_entry(tmp_path, monkeypatch):
+    from rnpid_verify.user_cache import _check_line, cached_value
+
+    monkeypatch.setenv("RNPID_CACHE_DIR", str(tmp_path))
+    user_cache._trimmed_once.cache_clear()
+    calls = []
+
+    def compute():
+        calls.append(1)
+        return {"M": [1, 2], "g": (3,)}
+
+    first = cached_value("dynamics", "planar", user_cache.__file__, ("key", 1), compute)
+    again = cached_value("dynamics", "planar", user_cache.__file__, ("key", 1), compute)
+    assert first == again == {"M": [1, 2], "g": (3,)} and calls == [1]
+    other = cached_value("dynamics", "planar", user_cache.__file__, ("key", 2), compute)
+    assert other == first and calls == [1, 1]          # another key, computed
+    # a text that passes its checksum but is no pickle: computed again, rewritten
+    for entry in (tmp_path / "dynamics").iterdir():
+        entry.write_text(_check_line("not base64!") + "\nnot base64!", encoding="utf-8")
+    assert cached_value("dynamics", "planar", user_cache.__file__, ("key", 1),
+                        compute) == first
+    assert calls == [1, 1, 1]
+    assert cached_value("dynamics", "planar", user_cache.__file__, ("key", 1),
+                        compute) == first and calls == [1, 1, 1]
+    user_cache._trimmed_once.cache_clear()
+
+
+def test_a_later_derivation_reads_the_simplified_dynamics_from_disk(tmp_path, monkeypatch,
+                                                                     certified_config):
+    """M(q) and g(q) of a planar arm are simplified once; a later derivation (here: with
+    the process caches cleared) reads the same expressions and does no simplification."""
+    from rnpid_verify.derivations import mechanics
+    from rnpid_verify.derivations.model import build_model
+
+    monkeypatch.setenv("RNPID_CACHE_DIR", str(tmp_path))
+    user_cache._trimmed_once.cache_clear()
+    runs = []
+    real = mechanics._planar_dynamics
+    monkeypatch.setattr(mechanics, "_planar_dynamics", lambda *a: runs.append(1) or real(*a))
+    first = build_model(certified_config)
+    second = build_model(certified_config)
+    assert runs == [1]
+    assert first.M == second.M and first.g == second.g
+    assert len(list((tmp_path / "dynamics").iterdir())) == 1
+    user_cache._trimmed_once.cache_clear()
