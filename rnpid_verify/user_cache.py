@@ -5,8 +5,8 @@ libraries (:mod:`rnpid_verify.sim.compiled`), the Python source of compiled form
 (``formulas/``, :mod:`rnpid_verify.derivations.codegen`), the directions proved
 invariant (``invariance/``, :mod:`rnpid_verify.verify.invariance`), the audit's
 identities of the proof's algebra for generic n × n matrices (``identities/``,
-:mod:`rnpid_verify.audit.symbolic`) and the simplified M(q), g(q) of planar arms
-(``dynamics/``, :mod:`rnpid_verify.derivations.mechanics`).
+:mod:`rnpid_verify.audit.symbolic`) and the simplified M(q), g(q), C(q, q̇) of planar
+arms (``dynamics/``, :mod:`rnpid_verify.derivations.mechanics`).
 
 A text entry holds the SHA-256 of its text on its first line, so a damaged file (or one
 changed without its checksum) is not used: it is computed again and rewritten. The folder

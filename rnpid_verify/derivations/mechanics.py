@@ -114,7 +114,7 @@ def planar_dynamics(lengths, masses, com, inertias, gravity, q, angles, conventi
     args = tuple(tuple(a) if isinstance(a, (list, tuple)) else a
                  for a in (lengths, masses, com, inertias, gravity, q, angles, convention,
                            offsets, signs, com_lateral))
-    return cached_value("dynamics", "planar", __file__, args,
+    return cached_value("dynamics", "planar", __file__, sp.srepr(args),
                         lambda: _planar_dynamics(*args))
 
 
@@ -146,7 +146,19 @@ def christoffel_C(M: sp.Matrix, q: Sequence[sp.Symbol], qd: Sequence[sp.Symbol],
     """C(q, q̇) from the Christoffel symbols of the first kind of M:
     C_kj = Σ_i ½ (∂M_kj/∂q_i + ∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇_i.
     With this C, Ṁ − 2C is skew-symmetric, property (7). ``simplify`` is applied to each
-    entry (a time-limited one for user formulas)."""
+    entry (a time-limited one for user formulas). With SymPy's own ``simplify`` (a pure
+    function of its input) C is kept on disk as M is (:func:`planar_dynamics`)."""
+    if simplify is sp.simplify:
+        # named by the structure (srepr): pickles of equal matrices differ in how they
+        # share subexpressions (a fresh M and one read back from disk)
+        key = sp.srepr((sp.ImmutableMatrix(M), tuple(q), tuple(qd)))
+        return sp.Matrix(cached_value("dynamics", "christoffel", __file__, key,
+                                      lambda: sp.ImmutableMatrix(_christoffel(M, q, qd,
+                                                                              simplify))))
+    return _christoffel(M, q, qd, simplify)
+
+
+def _christoffel(M, q, qd, simplify) -> sp.Matrix:
     n = len(q)
     C = sp.zeros(n, n)
     for k in range(n):

@@ -90,19 +90,23 @@ def test_cached_value_computes_once_and_survives_a_damaged_entry(tmp_path, monke
 
 def test_a_later_derivation_reads_the_simplified_dynamics_from_disk(tmp_path, monkeypatch,
                                                                      certified_config):
-    """M(q) and g(q) of a planar arm are simplified once; a later derivation (here: with
-    the process caches cleared) reads the same expressions and does no simplification."""
+    """M(q), g(q) and C(q, q̇) of a planar arm are simplified once; a later derivation
+    reads the same expressions and does no simplification (C is named by M's structure,
+    so the M read back names the same C as the M computed)."""
     from rnpid_verify.derivations import mechanics
     from rnpid_verify.derivations.model import build_model
 
     monkeypatch.setenv("RNPID_CACHE_DIR", str(tmp_path))
     user_cache._trimmed_once.cache_clear()
     runs = []
-    real = mechanics._planar_dynamics
-    monkeypatch.setattr(mechanics, "_planar_dynamics", lambda *a: runs.append(1) or real(*a))
+    real_m, real_c = mechanics._planar_dynamics, mechanics._christoffel
+    monkeypatch.setattr(mechanics, "_planar_dynamics",
+                        lambda *a: runs.append("M") or real_m(*a))
+    monkeypatch.setattr(mechanics, "_christoffel", lambda *a: runs.append("C") or real_c(*a))
     first = build_model(certified_config)
     second = build_model(certified_config)
-    assert runs == [1]
-    assert first.M == second.M and first.g == second.g
-    assert len(list((tmp_path / "dynamics").iterdir())) == 1
+    assert runs == ["M", "C"]
+    assert first.M == second.M and first.g == second.g and first.C == second.C
+    names = sorted(p.name.split("-")[0] for p in (tmp_path / "dynamics").iterdir())
+    assert names == ["christoffel", "planar"]
     user_cache._trimmed_once.cache_clear()
