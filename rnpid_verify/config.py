@@ -742,18 +742,38 @@ class Disturbance(_Section):
     """τ_d(t) of Section 4: random on joint 1, square wave plus chirp on joint 2.
 
     The paper gives no chirp parameters; these defaults (1 N m, 0.1 to 2 Hz over 20 s) are the
-    project's choice.
+    project's choice. An amplitude left out is the paper's pattern on any number of joints
+    (1 N m on joint 1, resp. 2, and 0 on the others: :meth:`amplitudes`); one given lists
+    n numbers (or one, for every joint).
     """
 
-    # [N m] per joint; random_std: variance 1 (N m)^2 on joint 1
-    random_std: vector_in(DISTURBANCE_AMPLITUDE, sized=False) = (1.0, 0.0)
-    square_amplitude: vector_in(DISTURBANCE_AMPLITUDE, sized=False) = (0.0, 1.0)
+    # [N m] per joint; None: the paper's pattern (random_std: variance 1 (N m)^2 on joint 1;
+    # square wave and chirp of 1 N m on joint 2)
+    random_std: vector_in(DISTURBANCE_AMPLITUDE, sized=False) | None = None
+    square_amplitude: vector_in(DISTURBANCE_AMPLITUDE, sized=False) | None = None
     square_frequency: number_in(FREQUENCY) = 0.5                     # [Hz]
-    chirp_amplitude: vector_in(DISTURBANCE_AMPLITUDE, sized=False) = (0.0, 1.0)
+    chirp_amplitude: vector_in(DISTURBANCE_AMPLITUDE, sized=False) | None = None
     chirp_f0: number_in(FREQUENCY) = 0.1                             # [Hz]
     chirp_f1: number_in(FREQUENCY) = 2.0                             # [Hz]
     chirp_duration: number_in(DURATION) = 20.0                       # [s]
     sample_rate: number_in(SAMPLE_RATE) = 1000.0                     # [Hz] of the random part
+
+    def amplitudes(self, n: int) -> dict[str, np.ndarray]:
+        """``random_std``, ``square_amplitude`` and ``chirp_amplitude`` for n joints: as
+        given (n numbers, or one for every joint), or for one left out the paper's
+        pattern."""
+        out = {}
+        for name, joint in _PAPER_DISTURBANCE_JOINT.items():
+            value = getattr(self, name)
+            if value is None:
+                out[name] = np.where(np.arange(n) == joint, 1.0, 0.0)
+            else:
+                out[name] = per_axis(value, n, f"simulation.disturbance.{name}")
+        return out
+
+
+# The joint (0-based) of each part of Section 4's τ_d, 1 N m there and 0 on the others.
+_PAPER_DISTURBANCE_JOINT = {"random_std": 0, "square_amplitude": 1, "chirp_amplitude": 1}
 
 
 class Noise(_Section):
@@ -923,6 +943,7 @@ class Config(_Section):
         per_axis(self.controller.tau_max, n, "controller.tau_max")
         per_axis(self.verify.delta, n, "verify.delta")
         per_axis(self.verify.disturbance_bound, n, "verify.disturbance_bound")
+        self.disturbance_amplitudes()   # an amplitude given explicitly has n entries
         return self
 
     # Derived, normalised views used by the rest of the package ------------------------
@@ -941,6 +962,10 @@ class Config(_Section):
 
     def vector(self, value) -> np.ndarray:
         return per_axis(value, self.n, "")
+
+    def disturbance_amplitudes(self) -> dict[str, np.ndarray]:
+        """:meth:`Disturbance.amplitudes` of this arm."""
+        return self.simulation.disturbance.amplitudes(self.n)
 
 
 SHAPE_M_FACTOR = {"saturation": 1.0, "tanh": math.tanh(1.0), "sine": 2.0 / math.pi}

@@ -105,9 +105,9 @@ def disturbance_values(dist: Disturbance, config: Config, t: np.ndarray,
     """τ_d on the grid ``t`` (ZOH at the disturbance sample rate); shape (len(t), n)."""
     rate = dist.sample_rate
     held_t = sample_index(t, rate) / rate
-    out = _sampled(gens, config.vector(dist.random_std), t, rate)
-    sq_amp = config.vector(dist.square_amplitude)
-    ch_amp = config.vector(dist.chirp_amplitude)
+    amplitudes = dist.amplitudes(config.n)
+    out = _sampled(gens, amplitudes["random_std"], t, rate)
+    sq_amp, ch_amp = amplitudes["square_amplitude"], amplitudes["chirp_amplitude"]
     for i in range(config.n):
         if sq_amp[i]:
             out[:, i] += square_wave(held_t, sq_amp[i], dist.square_frequency)

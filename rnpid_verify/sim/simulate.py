@@ -133,10 +133,8 @@ def _integrate_sampled_robustly(loop, xi0, grid, U, rtol, atol, options: SimOpti
 
 def _has_sampled_inputs(config: Config, switches: PlantSwitches) -> bool:
     sim = config.simulation
-    d = sim.disturbance
     dist = switches.disturbance and any(
-        np.any(config.vector(v) != 0) for v in (d.random_std, d.square_amplitude,
-                                                d.chirp_amplitude))
+        np.any(v != 0) for v in config.disturbance_amplitudes().values())
     nz = sim.noise
     noise = switches.noise and any(v != 0 for v in (nz.q_std, nz.qd_std, nz.x_std))
     return bool(dist or noise)

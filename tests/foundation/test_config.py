@@ -9,6 +9,7 @@ import pytest
 
 from rnpid_verify.config import MAX_CONFIG_BYTES, load_config, parse_config
 from rnpid_verify.errors import ConfigError
+from tests.conftest import EXAMPLES
 
 
 def test_paper_case1_parses_with_the_papers_numbers(paper_case1):
@@ -146,3 +147,32 @@ def test_malicious_expression_is_rejected_before_building_the_model(paper_case1_
     c = parse_config(paper_case1_dict)  # formulas are strings to the schema
     with pytest.raises(ConfigError, match=r"arm\.g\.0: .*not allowed"):
         build_model(c)
+
+
+def test_disturbance_follows_section_4_on_any_number_of_joints(paper_case1):
+    """Section 4's τ_d: random on joint 1, square wave and chirp on joint 2; an arm of three
+    joints gets the same with 0 on joint 3 (and keeps it through a configuration's copy),
+    and its simulation inputs have one column per joint."""
+    from rnpid_verify.sim.signals import generate_inputs
+
+    amp = paper_case1.disturbance_amplitudes()
+    assert [list(amp[k]) for k in ("random_std", "square_amplitude", "chirp_amplitude")] \
+        == [[1, 0], [0, 1], [0, 1]]
+    three = load_config(EXAMPLES / "three_link.toml")
+    for cfg in (three, parse_config(three.model_dump(mode="python"))):
+        amp = cfg.disturbance_amplitudes()
+        assert [list(amp[k]) for k in ("random_std", "square_amplitude", "chirp_amplitude")] \
+            == [[1, 0, 0], [0, 1, 0], [0, 1, 0]]
+    t = np.linspace(0.0, 2.0, 2001)
+    tau_d = generate_inputs(three, t, seed=0, disturbance=True, noise=False).tau_d
+    assert tau_d.shape == (t.size, 3)
+    assert np.std(tau_d[:, 0]) > 0.5 and np.all(tau_d[:, 2] == 0)
+
+
+def test_disturbance_amplitude_of_the_wrong_length(paper_case1_dict):
+    paper_case1_dict.setdefault("simulation", {})["disturbance"] = {
+        "random_std": [1.0, 0.0, 0.0]}
+    _expect(paper_case1_dict, "simulation.disturbance.random_std", "2 numbers")
+    paper_case1_dict["simulation"]["disturbance"] = {"chirp_amplitude": [2.0]}
+    assert list(parse_config(paper_case1_dict).disturbance_amplitudes()["chirp_amplitude"]) \
+        == [2.0, 2.0]
