@@ -18,14 +18,12 @@ with ẋ = Jq̇, ṡ = T_sẋ, ẇ = Ĵq̇ + αs and d(Ĵ⁻ᵀ)/dt = −Ĵ⁻�
 
 from __future__ import annotations
 
-import dataclasses
 import functools
-import json
 from dataclasses import dataclass
 
 import sympy as sp
 
-from ..user_cache import CachedText, code_version
+from ..user_cache import cached_value
 
 __all__ = ["DerivativeIdentities", "derivative_identities"]
 
@@ -85,19 +83,7 @@ def derivative_identities(n: int) -> DerivativeIdentities:
     They depend on n alone: proved once per n and kept for the process and on disk for
     later runs (:mod:`rnpid_verify.user_cache`, ``identities/``: the answer of this
     module's code and SymPy's version for this n; 0.5 s for n = 2, about 7 s for n = 3)."""
-    entry = CachedText.of("identities", "derivative", code_version(__file__), b"%d" % n)
-    known = entry.load() if entry else None
-    if known is not None:
-        try:
-            found = DerivativeIdentities(**json.loads(known))
-        except (TypeError, ValueError):   # a text of other fields: proved again below
-            found = None
-        if found is not None and found.n == n:
-            return found
-    proved = _prove(n)
-    if entry:
-        entry.save(json.dumps(dataclasses.asdict(proved)))
-    return proved
+    return cached_value("identities", "derivative", __file__, n, lambda: _prove(n))
 
 
 def _prove(n: int) -> DerivativeIdentities:

@@ -124,18 +124,24 @@ def new_figure(width: float, height: float) -> Figure:
 _SAVE = {"bbox_inches": "tight", "pad_inches": 0.06}
 
 
-def svg_bytes(fig: Figure) -> bytes:
+# No dates or versions in the files: the same figure gives the same bytes.
+_METADATA = {"svg": {"Date": None, "Creator": None}, "png": {"Software": None}}
+
+
+def _encoded(fig: Figure, fmt: str, **kwargs) -> bytes:
     buf = io.BytesIO()
-    FigureCanvasSVG(fig)
-    fig.savefig(buf, format="svg", metadata={"Date": None, "Creator": None}, **_SAVE)
+    fig.savefig(buf, format=fmt, metadata=_METADATA[fmt], **kwargs)
     return buf.getvalue()
+
+
+def svg_bytes(fig: Figure) -> bytes:
+    FigureCanvasSVG(fig)
+    return _encoded(fig, "svg", **_SAVE)
 
 
 def png_bytes(fig: Figure, dpi: int = PNG_DPI) -> bytes:
-    buf = io.BytesIO()
     FigureCanvasAgg(fig)
-    fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None}, **_SAVE)
-    return buf.getvalue()
+    return _encoded(fig, "png", dpi=dpi, **_SAVE)
 
 
 def svg_and_png(fig: Figure, dpi: int | None = PNG_DPI) -> tuple[bytes, bytes | None]:
@@ -152,18 +158,13 @@ def svg_and_png(fig: Figure, dpi: int | None = PNG_DPI) -> tuple[bytes, bytes | 
     pad = _SAVE["pad_inches"]
     svg_box = fig.get_tightbbox().padded(pad)
     fig.set_layout_engine(None)   # keep the layout just computed: no engine, no re-layout
-    buf = io.BytesIO()
-    fig.savefig(buf, format="svg", metadata={"Date": None, "Creator": None},
-                bbox_inches=svg_box)
-    svg = buf.getvalue()
+    svg = _encoded(fig, "svg", bbox_inches=svg_box)
     if dpi is None:
         return svg, None
     fig.set_dpi(dpi)
     FigureCanvasAgg(fig)
     png_box = fig.get_tightbbox(fig.canvas.get_renderer()).padded(pad)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None}, bbox_inches=png_box)
-    return svg, buf.getvalue()
+    return svg, _encoded(fig, "png", dpi=dpi, bbox_inches=png_box)
 
 
 _SVG_SIZE = re.compile(rb'<svg[^>]*?\swidth="([\d.]+)pt"\s+height="([\d.]+)pt"')
