@@ -5,8 +5,10 @@ libraries (:mod:`rnpid_verify.sim.compiled`), the Python source of compiled form
 (``formulas/``, :mod:`rnpid_verify.derivations.codegen`), the directions proved
 invariant (``invariance/``, :mod:`rnpid_verify.verify.invariance`), the audit's
 identities of the proof's algebra for generic n × n matrices (``identities/``,
-:mod:`rnpid_verify.audit.symbolic`) and the simplified M(q), g(q), C(q, q̇) of planar
-arms (``dynamics/``, :mod:`rnpid_verify.derivations.mechanics`).
+:mod:`rnpid_verify.audit.symbolic`), the simplified M(q), g(q), C(q, q̇) of planar
+arms (``dynamics/``, :mod:`rnpid_verify.derivations.mechanics`), and the bound quantities
+of Theorem 1 with the exact derivatives of what the certificate bounds (``symbolic/``,
+:mod:`rnpid_verify.derivations.quantities` and :mod:`~rnpid_verify.derivations.calculus`).
 
 A text entry holds the SHA-256 of its text on its first line, so a damaged file (or one
 changed without its checksum) is not used: it is computed again and rewritten. The folder
@@ -81,7 +83,7 @@ def touch(path: Path) -> None:
 # by the 40 hex digits of its key, a library at the top or a text in a kind's sub-folder
 # (``$RNPID_CACHE_DIR`` may point at a folder that holds other files too).
 _ENTRY = re.compile(r"^[\w.]+-[0-9a-f]{40}\.(so|txt)$")
-KINDS = ("formulas", "invariance", "identities", "dynamics")
+KINDS = ("formulas", "invariance", "identities", "dynamics", "symbolic")
 
 
 def entries(folder: Path) -> list[Path]:

@@ -23,6 +23,8 @@ from collections.abc import Sequence
 
 import sympy as sp
 
+from ..user_cache import cached_value
+
 __all__ = ["jacobian_rows", "gradients_and_hessians"]
 
 
@@ -99,8 +101,18 @@ def _derivatives(exprs, symbols, constants, second: bool):
 @functools.lru_cache(maxsize=256)
 def _cached(exprs: tuple, symbols: tuple, constants: tuple, second: bool
             ) -> tuple[tuple, tuple]:
-    """The derivatives, kept for the process: the same matrix is bounded again under another
-    shaping, workspace or design variant."""
+    """The derivatives, kept for the process (the same matrix is bounded again under another
+    shaping, workspace or design variant) and on disk for later runs (``symbolic/``, named by
+    the arguments, this module's code, SymPy's and SymEngine's versions: a two-link
+    certificate differentiates for 0.2 s)."""
+    se = _symengine()
+    key = (exprs, symbols, constants, second, None if se is None else se.__version__)
+    return cached_value("symbolic", "derivatives", __file__, key,
+                        lambda: _derived(exprs, symbols, constants, second))
+
+
+def _derived(exprs: tuple, symbols: tuple, constants: tuple, second: bool
+             ) -> tuple[tuple, tuple]:
     exprs, symbols = list(exprs), list(symbols)
     pairs = _pairs(len(symbols))
     converted = _convert(exprs, symbols, constants)

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
+from ..user_cache import cached_value
 from .deadline import simplification_deadline
 from .model import ArmModel
 
@@ -64,8 +65,19 @@ def bound_quantities(model: ArmModel) -> Quantities:
     """The quantities of :class:`Quantities` for ``model``; a printed Ĵ is inverted under the
     time limit of :mod:`.deadline` (raising ``ConfigError`` for
     ``estimate.jacobian_printed`` past it). Derived once per model: they do not depend on
-    the workspace, the gains or q_e."""
-    return model.memo("quantities", lambda: _derived_quantities(model))
+    the workspace, the gains or q_e. The simplified determinants are most of the work (0.2 s
+    of a two-link certificate's 2 s), so the quantities are kept on disk for later runs
+    (:func:`rnpid_verify.user_cache.cached_value`, ``symbolic/``), named by the structure of
+    what they are made of (J, Ĵ, M, g, x and q), this module's code and SymPy's version."""
+    return model.memo("quantities", lambda: cached_value(
+        "symbolic", "quantities", __file__, _source(model), lambda: _derived_quantities(model)))
+
+
+def _source(model: ArmModel) -> str:
+    """What :func:`_derived_quantities` reads of ``model``, as a name: ``srepr`` (pickles of
+    equal matrices differ in how they share subexpressions)."""
+    return sp.srepr((*(sp.ImmutableMatrix(m) for m in (model.J, model.Jhat, model.M, model.g,
+                                                        model.x)), tuple(model.q)))
 
 
 def _derived_quantities(model: ArmModel) -> Quantities:

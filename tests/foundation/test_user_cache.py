@@ -110,3 +110,34 @@ def test_a_later_derivation_reads_the_simplified_dynamics_from_disk(tmp_path, mo
     names = sorted(p.name.split("-")[0] for p in (tmp_path / "dynamics").iterdir())
     assert names == ["christoffel", "planar"]
     user_cache._trimmed_once.cache_clear()
+
+
+def test_a_later_certificate_reads_the_quantities_and_their_derivatives_from_disk(
+        tmp_path, monkeypatch, certified_config):
+    """The bound quantities (simplified determinants, Ĵ⁻¹) and the exact derivatives of
+    what the certificate bounds are derived once; a later process reads equal expressions
+    (the in-process memo and lru cache are bypassed here as a new process would)."""
+    from rnpid_verify.derivations import calculus, quantities
+    from rnpid_verify.derivations.model import build_model
+
+    monkeypatch.setenv("RNPID_CACHE_DIR", str(tmp_path))
+    user_cache._trimmed_once.cache_clear()
+    runs = []
+    real_q, real_d = quantities._derived_quantities, calculus._derived
+    monkeypatch.setattr(quantities, "_derived_quantities",
+                        lambda m: runs.append("Q") or real_q(m))
+    monkeypatch.setattr(calculus, "_derived", lambda *a: runs.append("D") or real_d(*a))
+    found = []
+    for _ in range(2):
+        calculus._cached.cache_clear()
+        Q = quantities.bound_quantities(build_model(certified_config))
+        rows = calculus.gradients_and_hessians(list(Q.Jhat_invT_M), list(Q.q))
+        found.append((Q, rows))
+    assert runs == ["Q", "D"]
+    (Q1, d1), (Q2, d2) = found
+    assert Q1.Jhat_inv == Q2.Jhat_inv and Q1.det_J == Q2.det_J and Q1.upsilon == Q2.upsilon
+    assert d1 == d2 and any(e != 0 for row in d1[1] for e in row)
+    assert sorted(p.name.split("-")[0] for p in (tmp_path / "symbolic").iterdir()) == [
+        "derivatives", "quantities"]
+    calculus._cached.cache_clear()
+    user_cache._trimmed_once.cache_clear()
