@@ -8,7 +8,7 @@ reason of each fix, the CLI table. Nothing here computes a bound or decides a st
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 from . import theorem1 as t1
 from .certificate import ConditionResult, ConstantBound, Fix, Status
@@ -170,9 +170,11 @@ def _relative_change(f: Fix) -> float:
     return out
 
 
-def best_fix(c: ConditionResult) -> Fix | None:
-    """The proved fix that changes its parameter least (relative), for a failing condition."""
-    cands = [f for f in c.fixes if f.needed is not None and f.rigorous]
+def best_fix(c: ConditionResult, among: Callable[[Fix], bool] | None = None) -> Fix | None:
+    """The proved fix that changes its parameter least (relative), for a failing condition;
+    ``among``: only the fixes it accepts."""
+    cands = [f for f in c.fixes if f.needed is not None and f.rigorous
+             and (among is None or among(f))]
     if not cands or c.status is Status.HOLDS:
         return None
     return min(cands, key=_relative_change)

@@ -6,8 +6,8 @@ Candidates, in order (at most ``max_candidates`` are certified, each a complete 
 1. one parameter alone: where every failing condition has a proved fix in the same
    parameter and the fixes agree (the largest of the "at least" values, below every "at most"
    one), that value;
-2. the fixes together: for each failing condition its least-change fix, each parameter at the
-   most demanding of the values asked of it;
+2. the fixes together: for each failing condition its least-change fix of a configuration
+   entry, each parameter at the most demanding of the values asked of it;
 3. the SDP gain synthesis (:mod:`.synthesis`) for K_p and K_v, joined with the fixes of the
    other failing conditions.
 
@@ -74,6 +74,8 @@ def _merge(fixes: Sequence[Fix]):
 
 
 def _usable(f: Fix) -> bool:
+    """A fix a candidate can apply: a proved bound on a configuration entry (a workspace
+    fix scales Ω about q_e, which no entry of :func:`apply_changes` expresses)."""
     return f.needed is not None and f.rigorous and f.direction in ("at least", "at most") \
         and f.parameter != "workspace"
 
@@ -94,7 +96,7 @@ def _single(failing: Sequence[ConditionResult]) -> list[dict]:
 def _joint(failing: Sequence[ConditionResult]) -> dict | None:
     chosen: dict[str, list[Fix]] = {}
     for c in failing:
-        f = explain.best_fix(c)
+        f = explain.best_fix(c, among=_usable)
         if f is None:
             return None
         chosen.setdefault(f.parameter, []).append(f)

@@ -168,3 +168,25 @@ def test_fix_sweeps_in_forked_children_are_the_serial_sweeps(violated, param):
     assert serial.statuses.keys() == forked.statuses.keys() and serial.statuses
     for cid in serial.statuses:
         assert np.array_equal(serial.statuses[cid], forked.statuses[cid]), cid
+
+
+def test_the_joint_remedy_applies_only_fixes_of_configuration_entries(violated):
+    """A condition whose least change is to shrink Ω about q_e (a workspace fix, which no
+    configuration entry expresses) joins the joint candidate with its least change of an
+    entry; with no such fix there is no joint candidate, never an invalid configuration."""
+    import dataclasses
+
+    from rnpid_verify.certificate import Fix
+    from rnpid_verify.design.remedies import _joint, remedies
+
+    c34 = violated.certificate.condition("34")
+    kp = next(f for f in c34.fixes if f.parameter == "controller.K_p")
+    shrink = Fix("workspace", 1.0, 0.9, "Ω scaled by 0.9 about q_e", True,
+                 direction="at most")                     # a 10 % change: the least
+    both = dataclasses.replace(c34, fixes=(shrink, kp))
+    assert _joint([both])["changes"] == {"controller.K_p": kp.needed}
+    alone = dataclasses.replace(c34, fixes=(shrink,))
+    assert _joint([alone]) is None
+    found, note = remedies(violated.config, violated.model,
+                           violated.verification.model_checks, [alone])
+    assert found == [] and "not a valid configuration" not in note
