@@ -39,15 +39,13 @@ from __future__ import annotations
 
 import functools
 import itertools
-import json
-import pickle
 from dataclasses import dataclass
 
 import numpy as np
 import sympy as sp
 from flint import fmpq
 
-from ..user_cache import CachedText, code_version
+from ..user_cache import cached_value
 from .boxes import Box, Region, _frac_down, _frac_up
 
 __all__ = ["invariant_direction", "spectrally_invariant_direction", "Reduction",
@@ -241,26 +239,19 @@ def reduction_of(S: sp.Matrix, symbols, constants=()) -> Reduction | None:
 @functools.lru_cache(maxsize=256)
 def _reduction_of(S: sp.ImmutableMatrix, symbols: tuple, constants: tuple
                   ) -> Reduction | None:
-    entry = _stored(S, symbols, constants)
-    known = entry.load() if entry else None
-    if known is not None:
-        v, spectral = json.loads(known)
-    else:
-        v, spectral = invariant_direction(S, symbols, constants), False
-        if v is None:
-            v, spectral = spectrally_invariant_direction(S, symbols, constants), True
-        if entry:
-            entry.save(json.dumps([v, spectral]))
+    v, spectral = cached_value("invariance", "direction", __file__, (S, symbols, constants),
+                               lambda: _proved_direction(S, symbols, constants))
     if v is None:
         return None
-    v = tuple(int(x) for x in v)
     k = max(j for j, vj in enumerate(v) if vj)   # eliminate the last moving coordinate
-    return Reduction(v, k, tuple(symbols), bool(spectral))
+    return Reduction(v, k, tuple(symbols), spectral)
 
 
-def _stored(S: sp.ImmutableMatrix, symbols: tuple, constants: tuple) -> CachedText | None:
-    try:
-        blob = pickle.dumps((S, symbols, constants), protocol=5)
-    except Exception:  # noqa: BLE001 - a matrix that does not pickle is proved each time
-        return None
-    return CachedText.of("invariance", "direction", code_version(__file__), blob)
+def _proved_direction(S: sp.ImmutableMatrix, symbols: tuple, constants: tuple
+                      ) -> tuple[tuple[int, ...] | None, bool]:
+    """(the first proved invariant direction or None, whether it is the spectrum's)."""
+    v = invariant_direction(S, symbols, constants)
+    if v is not None:
+        return tuple(int(x) for x in v), False
+    v = spectrally_invariant_direction(S, symbols, constants)
+    return (None if v is None else tuple(int(x) for x in v)), True
